@@ -1,0 +1,85 @@
+"""State of charge and state of health of the battery packs (Eqs. 18-20, 33 of [1]).
+
+Pure functions; the kernel integrates Eq. (18) and the throughput of Eq. (33)
+along the route, the mission model (:mod:`vehicle_model.mission`) adds
+charging at nodes.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["soc_after_charging", "soh_loss", "ServiceLife", "battery_replacements"]
+
+
+def soc_after_charging(soc_arrival, charging_time_s, charger_power_w, capacity_j):
+    """Eq. (20): ``SoC(s_i) = SoC(s_i^-) + t_ch P_ch / (n_pack C_pack)``.
+
+    ``capacity_j`` is the total capacity ``n_pack C_pack`` [J].
+    """
+    return soc_arrival + np.asarray(charging_time_s) * charger_power_w / capacity_j
+
+
+def soh_loss(battery_throughput_j, charged_energy_j, capacity_j, cycle_life):
+    """Loss of state of health, Eq. (33): ``1 - S_h``.
+
+    ``S_h = 1 - 1/(2 N_cycle C_pack) int (|P_pack| + |P_ch / n_pack|) dt``; with
+    all packs alike, per pack throughput / C_pack = total throughput / (n C_pack).
+
+    Parameters
+    ----------
+    battery_throughput_j : float
+        ``int |P_bat| dt`` of all packs while driving [J].
+    charged_energy_j : float
+        ``int P_ch dt`` received from chargers (all packs) [J].
+    capacity_j : float
+        ``n_pack C_pack`` [J].
+    cycle_life : float
+        ``N_cycle`` [-].
+    """
+    return (battery_throughput_j + charged_energy_j) / (2.0 * cycle_life * capacity_j)
+
+
+@dataclass(frozen=True)
+class ServiceLife:
+    """How a truck is used over its life (inputs of :func:`battery_replacements`).
+
+    Parameters
+    ----------
+    trips_per_day, days_per_year, years : float
+        Operation pattern.
+    night_charging : bool
+        Charge to ``SoC_max`` each night (Section 2.2.4: "batteries must be
+        fully charged at the beginning of operation on the next day"); the
+        charged energy counts in Eq. (33).
+    """
+
+    trips_per_day: float = 1.0
+    days_per_year: float = 250.0
+    years: float = 10.0
+    night_charging: bool = True
+
+
+def battery_replacements(soh_loss_per_trip, life: ServiceLife, night_charge_energy_j=0.0,
+                         capacity_j=1.0, cycle_life=2000.0):
+    """Number of battery replacements over the service life.
+
+    Convention: a pack reaches end of life at ``S_h = 0`` as Eq. (33)
+    normalises it (``2 N_cycle C_pack`` of throughput, i.e. N_cycle full
+    cycles). Each daily night charge of ``night_charge_energy_j`` adds
+    ``E / (2 N_cycle n_pack C_pack)``. The first pack set is not a
+    replacement: replacements = ``ceil(total loss) - 1`` (never negative).
+
+    Returns
+    -------
+    (replacements, soh_loss_per_year)
+    """
+    per_day = life.trips_per_day * soh_loss_per_trip
+    if life.night_charging:
+        per_day += night_charge_energy_j / (2.0 * cycle_life * capacity_j)
+    per_year = per_day * life.days_per_year
+    total = per_year * life.years
+    return max(0, math.ceil(total - 1e-12) - 1), per_year

@@ -318,9 +318,10 @@ class OperatingCycle:
                 **optional):
         v = np.array(v, dtype=np.float64)
         step = float(grid[1] - grid[0])
-        nodes = tuple(nodes)
+        nodes = _merge_close_nodes(tuple(nodes), step)
         stop_mask = np.zeros(v.size, dtype=bool)
-        stop_mask[0] = v[0] <= 0
+        stop_mask[0] = v[0] <= 0           # starts from standstill
+        stop_mask[-1] = v[-1] <= 0          # ends at standstill
         for node in nodes:
             k = int(round(node.distance_m / step))
             if k >= v.size:
@@ -440,16 +441,20 @@ class OperatingCycle:
         idx = np.searchsorted(s, fine, side="right") - 1
         g_fine = gpct[idx] / 100.0
         z_fine = np.concatenate([[0.0], np.cumsum(g_fine[:-1] / np.sqrt(1 + g_fine[:-1] ** 2))])
-        n = int(math.floor(length / step_m + 1e-9)) + 1
+        n = int(math.ceil(length / step_m - 1e-9)) + 1      # cover the whole cycle
         grid = np.arange(n) * step_m
-        elev = np.interp(grid, fine, z_fine)
-        idx_g = np.searchsorted(s, grid, side="right") - 1
+        fine_ext = np.append(fine, grid[-1] + 1.0)
+        z_ext = np.append(z_fine, z_fine[-1] + g_fine[-1] * (grid[-1] + 1.0 - fine[-1]))
+        elev = np.interp(grid, fine_ext, z_ext)
+        idx_g = np.minimum(np.searchsorted(s, grid, side="right") - 1, s.size - 1)
         v_g = v[idx_g]
+        v_g[-1] = v[-1]          # the cycle's final target (0: it ends at standstill)
         # speed limit: the target speed that holds on the segment (VECTO has no separate limit)
         dz = np.diff(elev)
         grade = np.append(dz / np.sqrt(np.maximum(step_m**2 - dz**2, 1e-12)), g_fine[-1])
-        nodes = [Node(distance_m=float(round(si / step_m) * step_m), service_time_s=float(t),
-                      id=f"stop@{si:.0f}") for si, t in zip(s, stop, strict=True) if t > 0]
+        nodes = [Node(distance_m=float(grid[-1] if si >= length else round(si / step_m) * step_m),
+                      service_time_s=float(t), id=f"stop@{si:.0f}")
+                 for si, t in zip(s, stop, strict=True) if t > 0]
         # a stop row holds speed 0 only at its point
         lim = np.where(v_g > 0, v_g, np.nan)
         if np.isnan(lim).all():
@@ -468,6 +473,33 @@ class OperatingCycle:
         if suffix == ".csv":
             return cls.from_csv(path, **kwargs)
         raise InputError(f"{path}: unknown cycle format {suffix!r} (expected .csv or .vdri)")
+
+
+def _merge_close_nodes(nodes, step_m):
+    """Merge nodes on the same or adjacent grid points into one.
+
+    A standstill is a single grid point, so two stops closer than two steps
+    (e.g. VECTO's stop rows 10 m apart) become one node at the first position
+    whose times, mass changes and charger power are combined (times and
+    masses added, charger the stronger one). The ids are joined with ``+``.
+    """
+    nodes = sorted(nodes, key=lambda n: n.distance_m)
+    out = []
+    for node in nodes:
+        k = int(round(node.distance_m / step_m))
+        if out and k - int(round(out[-1].distance_m / step_m)) <= 1:
+            prev = out[-1]
+            out[-1] = replace(
+                prev,
+                service_time_s=prev.service_time_s + node.service_time_s,
+                loading_time_s=prev.loading_time_s + node.loading_time_s,
+                mass_delta_kg=prev.mass_delta_kg + node.mass_delta_kg,
+                charger_power_w=max(prev.charger_power_w, node.charger_power_w),
+                id=f"{prev.id}+{node.id}" if prev.id or node.id else "",
+            )
+        else:
+            out.append(node)
+    return tuple(out)
 
 
 def _fill_nan(a: np.ndarray) -> np.ndarray:

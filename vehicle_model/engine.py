@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["efficiency", "fuel_rate_kgps", "threshold_power_w", "efficiency_table"]
+__all__ = ["efficiency", "fuel_rate_kgps", "threshold_power_w"]
 
 
 def efficiency(engine, power_w):
@@ -30,12 +30,6 @@ def efficiency(engine, power_w):
     """
     pn = np.asarray(power_w, dtype=float) / engine.power_max_w
     return np.interp(pn, engine.efficiency_curve_power_norm, engine.efficiency_curve_efficiency)
-
-
-def efficiency_table(engine, size: int) -> np.ndarray:
-    """Fig. 1 sampled at ``P / P_max = linspace(0, 1, size)`` for the kernel."""
-    return np.interp(np.linspace(0.0, 1.0, size), engine.efficiency_curve_power_norm,
-                     engine.efficiency_curve_efficiency)
 
 
 def fuel_rate_kgps(engine, power_w):

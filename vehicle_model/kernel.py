@@ -55,9 +55,11 @@ P_SOC_MIN = 22
 P_SOC_MAX = 23
 P_SOC0 = 24
 P_V0 = 25              # initial speed [m/s]
-P_ETA_TABLE = 26       # start of the engine efficiency table
-ETA_TABLE_SIZE = 101   # eta_max at P/P_max = 0, 0.01, ..., 1 (Fig. 1)
-N_PARAMS = P_ETA_TABLE + ETA_TABLE_SIZE
+P_ETA_N = 26           # number of points of the engine efficiency curve (Fig. 1)
+P_ETA_X = 27           # start of the curve's P/P_max values
+ETA_MAX_POINTS = 32    # most points a curve may have
+P_ETA_Y = P_ETA_X + ETA_MAX_POINTS   # start of the curve's efficiencies
+N_PARAMS = P_ETA_Y + ETA_MAX_POINTS
 
 # ------------------------------------------------------------------- summary
 SUMMARY_FIELDS = (
@@ -135,15 +137,17 @@ N_TRACE = len(TRACE_FIELDS)
 
 @njit(cache=True, inline="always")
 def _eta(p, pnorm):
-    """Fig. 1 by linear interpolation on the uniform table."""
-    x = pnorm * (ETA_TABLE_SIZE - 1)
-    if x <= 0.0:
-        return p[P_ETA_TABLE]
-    i = int(x)
-    if i >= ETA_TABLE_SIZE - 1:
-        return p[P_ETA_TABLE + ETA_TABLE_SIZE - 1]
-    f = x - i
-    return p[P_ETA_TABLE + i] * (1.0 - f) + p[P_ETA_TABLE + i + 1] * f
+    """Fig. 1: linear interpolation of the curve's points, held constant outside (= np.interp)."""
+    n = int(p[P_ETA_N])
+    if pnorm <= p[P_ETA_X]:
+        return p[P_ETA_Y]
+    for i in range(1, n):
+        x1 = p[P_ETA_X + i]
+        if pnorm <= x1:
+            x0 = p[P_ETA_X + i - 1]
+            f = (pnorm - x0) / (x1 - x0)
+            return p[P_ETA_Y + i - 1] * (1.0 - f) + p[P_ETA_Y + i] * f
+    return p[P_ETA_Y + n - 1]
 
 
 @njit(cache=True, inline="always")

@@ -16,7 +16,7 @@ import pandas as pd
 
 from vehicle_model import kernel as K
 from vehicle_model.cycle import OperatingCycle
-from vehicle_model.engine import efficiency_table, threshold_power_w
+from vehicle_model.engine import threshold_power_w
 from vehicle_model.errors import InputError
 from vehicle_model.params import BatteryElectricTruck, ConventionalTruck, HybridTruck, kind_of
 from vehicle_model.road_load import aero_coefficient_kgpm
@@ -58,7 +58,13 @@ def pack_parameters(vehicle, soc_initial: float | None = None,
         p[K.P_ICE_ETA] = eta
         p[K.P_LHV] = engine.fuel_lhv_jpkg
         p[K.P_ICE_PTH] = threshold_power_w(engine) if isinstance(vehicle, HybridTruck) else 0.0
-        p[K.P_ETA_TABLE:K.P_ETA_TABLE + K.ETA_TABLE_SIZE] = efficiency_table(engine, K.ETA_TABLE_SIZE)
+        x, y = engine.efficiency_curve_power_norm, engine.efficiency_curve_efficiency
+        if len(x) > K.ETA_MAX_POINTS:
+            raise InputError(f"{vehicle.name}: the engine efficiency curve has {len(x)} points; "
+                             f"at most {K.ETA_MAX_POINTS} are supported")
+        p[K.P_ETA_N] = len(x)
+        p[K.P_ETA_X:K.P_ETA_X + len(x)] = x
+        p[K.P_ETA_Y:K.P_ETA_Y + len(y)] = y
     drive = getattr(vehicle, "drive", None)
     if drive is not None:
         m, pk = drive.machine, drive.pack

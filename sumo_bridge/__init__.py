@@ -1,0 +1,1 @@
+"""SUMO I/O for sumo-truck-energy: networks, routes, operating cycles, traffic runs."""

@@ -1,0 +1,497 @@
+"""Operating cycles from SUMO routes (Section 2.4 of [1]).
+
+:func:`cycle_from_route` walks a route into a 3-D polyline
+(:func:`sumo_bridge.network.route_polyline`) and resamples it on a uniform
+distance grid into a :class:`vehicle_model.cycle.OperatingCycle`:
+
+* **elevation** ``elevation_m``: the network's z, linear in the 3-D distance
+  along the route (SUMO lane positions), sampled at the grid points.
+* **grade**: rise/run, uphill positive, of the elevation smoothed by a
+  centred moving average over ``grade_window_m`` (the window shrinks
+  symmetrically at the ends of the route, so the first and last elevations
+  are kept and the grades add up to the route's total climb). Linear
+  stretches keep their exact grade; the kinks of a polyline with short
+  segments no longer produce spikes. ``|grade|`` beyond ``grade_max`` is
+  clipped, with a :class:`~sumo_bridge.network.SumoNetworkWarning` naming
+  the distance and edge.
+* **speed limit** ``speed_limit_mps``: the lowest lane speed within half a
+  grid step of the point (so short internal junction lanes, whose speed
+  netconvert limits in turns, are never skipped by the grid).
+* **curvature** ``curvature_1pm`` (signed, left turns positive): the 2-D
+  polyline is resampled at ``min(step_m, 2 m)``; the curvature at a point is
+  the heading change across a centred window of ``curvature_window_m``
+  divided by the 2-D arc length of that window. This is the mean curvature
+  over the window, independent of how SUMO split the shape into segments.
+* **curve speed** ``speed_curve_mps = sqrt(a_lat / |kappa|)``, capped at
+  :data:`SPEED_CURVE_CAP_MPS` on straights.
+* **reference speed**: ``min(speed_limit * speed_factor, max_speed,
+  speed_curve)``, 0 at the start and at every stop (node), then the driver's
+  anticipation (:func:`vehicle_model.driver.anticipate_speed`).
+
+References
+----------
+[1] Ghandriz, T. et al., "A Vehicle Longitudinal Dynamical Model for
+    Propulsion System Tailoring" (the model report, see docs/model.md).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from sumo_bridge.network import (
+    RoutePolyline,
+    RouteStop,
+    SumoNetworkWarning,
+    _route_polyline,
+    load_network,
+    resolve_route,
+)
+from vehicle_model.cycle import Node, OperatingCycle
+from vehicle_model.driver import ACCEL_COMFORT_MPS2, DECEL_COMFORT_MPS2, anticipate_speed
+from vehicle_model.errors import InputError
+
+__all__ = [
+    "CURVATURE_WINDOW_M",
+    "GRADE_MAX",
+    "GRADE_WINDOW_M",
+    "LATERAL_ACCEL_MPS2",
+    "SPEED_CURVE_CAP_MPS",
+    "curvature_along",
+    "curve_speed",
+    "cycle_from_polyline",
+    "cycle_from_route",
+    "grade_from_elevation",
+    "plot_cycle",
+    "smooth_centered",
+    "stops_to_nodes",
+]
+
+#: default smoothing window of the elevation before the grade is taken [m]
+GRADE_WINDOW_M = 100.0
+#: default bound of |grade| (rise/run) [-]
+GRADE_MAX = 0.15
+#: default window of the curvature estimate [m]
+CURVATURE_WINDOW_M = 30.0
+#: default comfortable lateral acceleration of a heavy truck in curves [m/s^2]
+LATERAL_ACCEL_MPS2 = 1.5
+#: curve speed on straights (and above it) [m/s]
+SPEED_CURVE_CAP_MPS = 100.0
+
+
+# --------------------------------------------------------------------------- signal helpers
+def smooth_centered(values, half_width_pts: int) -> np.ndarray:
+    """Centred moving average whose window shrinks symmetrically at the ends.
+
+    Parameters
+    ----------
+    values : array_like
+        Samples on a uniform grid.
+    half_width_pts : int
+        Half window in samples; the window has ``2 * h + 1`` samples, fewer
+        within ``h`` samples of either end (``h_k = min(h, k, n - 1 - k)``).
+
+    Returns
+    -------
+    numpy.ndarray
+        Smoothed values; linear data are reproduced exactly, the end values
+        are unchanged.
+    """
+    a = np.asarray(values, dtype=np.float64)
+    n = a.size
+    h = int(max(half_width_pts, 0))
+    if h == 0 or n < 3:
+        return a.copy()
+    k = np.arange(n)
+    hk = np.minimum(np.minimum(k, n - 1 - k), h)
+    c = np.concatenate([[0.0], np.cumsum(a)])
+    return (c[k + hk + 1] - c[k - hk]) / (2 * hk + 1)
+
+
+def grade_from_elevation(elevation_m, step_m: float, window_m: float = GRADE_WINDOW_M):
+    """Grade of each grid segment from elevations on a uniform 3-D distance grid.
+
+    Parameters
+    ----------
+    elevation_m : array_like
+        Elevation at the grid points [m].
+    step_m : float
+        Grid step (distance along the road) [m].
+    window_m : float
+        Span of the centred moving average applied first [m] (0: none).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``grade[k]`` = rise/run of segment ``k..k+1`` (uphill positive);
+        the last point repeats the last segment's value.
+    """
+    z = smooth_centered(elevation_m, int(round(window_m / (2.0 * step_m))))
+    dz = np.diff(z)
+    run = np.sqrt(np.maximum(step_m**2 - dz**2, 1e-12 * step_m**2))
+    g = dz / run
+    return np.append(g, g[-1]) if g.size else np.zeros(1)
+
+
+def curvature_along(distance_m, x_m, y_m, grid_m, window_m: float = CURVATURE_WINDOW_M,
+                    sample_m: float = 2.0) -> np.ndarray:
+    """Signed curvature of a 2-D polyline at grid distances (left turns positive) [1/m].
+
+    Parameters
+    ----------
+    distance_m : array_like
+        Distance of the polyline points along the route [m] (increasing).
+    x_m, y_m : array_like
+        Point coordinates [m].
+    grid_m : array_like
+        Distances where the curvature is wanted [m].
+    window_m : float
+        Window over which the heading change is measured [m].
+    sample_m : float
+        Spacing of the resampled polyline [m].
+
+    Returns
+    -------
+    numpy.ndarray
+        Heading change across the centred window divided by its 2-D arc
+        length (windows are cut at the ends of the route) [1/m].
+    """
+    d = np.asarray(distance_m, dtype=np.float64)
+    length = float(d[-1])
+    n_f = max(int(math.ceil(length / sample_m)), 1) + 1
+    s_f = np.linspace(0.0, length, n_f)
+    x = np.interp(s_f, d, x_m)
+    y = np.interp(s_f, d, y_m)
+    dx, dy = np.diff(x), np.diff(y)
+    seg = np.hypot(dx, dy)
+    theta = np.arctan2(dy, dx)
+    # zero-length segments (vertical or duplicate points) inherit the previous heading
+    tiny = seg < 1e-9
+    if tiny.any():
+        idx = np.where(~tiny, np.arange(theta.size), 0)
+        np.maximum.accumulate(idx, out=idx)
+        theta = theta[idx]
+    theta = np.unwrap(theta)
+    heading = np.append(theta, theta[-1])  # heading of the segment starting at each point
+    arc = np.concatenate([[0.0], np.cumsum(seg)])
+    m = max(int(round(window_m / (2.0 * (length / (n_f - 1))))), 1)
+    j = np.arange(n_f)
+    lo = np.maximum(j - m, 0)
+    hi = np.minimum(j + m, n_f - 1)
+    span = arc[hi] - arc[lo]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        kappa = np.where(span > 1e-6, (heading[hi] - heading[lo]) / span, 0.0)
+    kappa[np.abs(kappa) < 1e-9] = 0.0  # round-off on straights
+    return np.interp(np.asarray(grid_m, dtype=np.float64), s_f, kappa)
+
+
+def curve_speed(curvature_1pm, lateral_accel_mps2: float = LATERAL_ACCEL_MPS2,
+                cap_mps: float = SPEED_CURVE_CAP_MPS) -> np.ndarray:
+    """Curve speed ``v = sqrt(a_lat / |kappa|)`` [m/s], ``cap_mps`` where straight."""
+    k = np.abs(np.asarray(curvature_1pm, dtype=np.float64))
+    with np.errstate(divide="ignore"):
+        v = np.sqrt(lateral_accel_mps2 / np.maximum(k, 1e-300))
+    return np.minimum(v, cap_mps)
+
+
+# --------------------------------------------------------------------------- stops
+def stops_to_nodes(polyline: RoutePolyline, stops) -> tuple[Node, ...]:
+    """Mission nodes at the distance along the route of each stop.
+
+    Parameters
+    ----------
+    polyline : RoutePolyline
+        The walked route.
+    stops : sequence of RouteStop or Node
+        In route order (as in SUMO). A :class:`RouteStop` is placed at the
+        start of its edge's lane on the route (its first occurrence after the
+        previous stop) plus its ``end_pos_m``; a :class:`Node` is kept.
+
+    Returns
+    -------
+    tuple of Node
+
+    Raises
+    ------
+    InputError
+        A stop on an edge that is not in the route (after the previous stop),
+        or an ``end_pos_m`` beyond its lane.
+    """
+    nodes = []
+    after = 0.0
+    lengths = {}
+    for span in polyline.spans:
+        lengths.setdefault((span.edge_id, span.start_m), span.length_m)
+    for k, st in enumerate(stops):
+        if isinstance(st, Node):
+            nodes.append(st)
+            continue
+        if not isinstance(st, RouteStop):
+            raise InputError(f"stop #{k + 1}: expected a RouteStop or a Node, "
+                             f"got {type(st).__name__}")
+        name = st.id or f"stop#{k + 1}"
+        edge = st.edge_id
+        if edge not in polyline.edges and "_" in edge and edge[: edge.rfind("_")] in polyline.edges:
+            edge = edge[: edge.rfind("_")]  # a lane id
+        if edge not in polyline.edges:
+            raise InputError(f"stop {name!r}: edge {st.edge_id!r} is not in the route")
+        try:
+            start = polyline.edge_start_m(edge, after)
+        except KeyError:
+            raise InputError(f"stop {name!r}: edge {edge!r} is on the route only before the "
+                             f"previous stop (stops must be in route order)") from None
+        lane_len = lengths[(edge, start)]
+        pos = lane_len if st.end_pos_m is None else float(st.end_pos_m)
+        if pos < 0:
+            pos += lane_len
+        if not -0.1 <= pos <= lane_len + 0.1:
+            raise InputError(f"stop {name!r}: endPos {st.end_pos_m} m is outside edge {edge!r} "
+                             f"(lane length {lane_len:.1f} m)")
+        pos = min(max(pos, 0.0), lane_len)
+        after = start + pos
+        nodes.append(Node(distance_m=start + pos, service_time_s=st.service_time_s,
+                          loading_time_s=st.loading_time_s, mass_delta_kg=st.mass_delta_kg,
+                          charger_power_w=st.charger_power_w, id=name))
+    return tuple(nodes)
+
+
+# --------------------------------------------------------------------------- cycles
+def _check_positive(**kw):
+    for key, value in kw.items():
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise InputError(f"cycle: {key} must be a finite number > 0, got {value}")
+
+
+def cycle_from_polyline(
+    polyline: RoutePolyline,
+    *,
+    step_m: float = 10.0,
+    grade_window_m: float = GRADE_WINDOW_M,
+    grade_max: float = GRADE_MAX,
+    curvature_window_m: float = CURVATURE_WINDOW_M,
+    lateral_accel_mps2: float = LATERAL_ACCEL_MPS2,
+    speed_factor: float = 1.0,
+    max_speed_mps: float | None = None,
+    accel_mps2: float = ACCEL_COMFORT_MPS2,
+    decel_mps2: float = DECEL_COMFORT_MPS2,
+    stops=(),
+    name: str | None = None,
+    source: str = "",
+) -> OperatingCycle:
+    """Resample a walked route on a uniform distance grid (see the module docstring).
+
+    Parameters are those of :func:`cycle_from_route` (without the route).
+    """
+    return _resample(polyline, step_m, grade_window_m, grade_max, curvature_window_m,
+                     lateral_accel_mps2, speed_factor, max_speed_mps, accel_mps2, decel_mps2,
+                     stops, name, source, stacklevel=3)
+
+
+def _resample(polyline, step_m, grade_window_m, grade_max, curvature_window_m,
+              lateral_accel_mps2, speed_factor, max_speed_mps, accel_mps2, decel_mps2,
+              stops, name, source, stacklevel):
+    _check_positive(step_m=step_m, grade_max=grade_max, curvature_window_m=curvature_window_m,
+                    lateral_accel_mps2=lateral_accel_mps2, speed_factor=speed_factor,
+                    max_speed_mps=max_speed_mps, accel_mps2=accel_mps2, decel_mps2=decel_mps2)
+    if not (math.isfinite(grade_window_m) and grade_window_m >= 0):
+        raise InputError(f"cycle: grade_window_m must be >= 0, got {grade_window_m}")
+    pl = polyline
+    name = name or f"{pl.edges[0]}..{pl.edges[-1]}"
+    where = source or name
+    d = pl.distance_m
+    length = pl.length_m
+    n = int(math.floor(length / step_m + 1e-9)) + 1
+    grid = np.arange(n) * float(step_m)
+    if grid[-1] < length - 1e-6:
+        grid = np.append(grid, grid[-1] + step_m)  # cover the whole route (as from_arrays)
+    n = grid.size
+    seg = np.clip(np.searchsorted(d, grid, side="right") - 1, 0, d.size - 1)
+    edge_id = pl.edge_id[seg]
+
+    elevation = np.interp(grid, d, pl.z_m)
+    grade = grade_from_elevation(elevation, step_m, grade_window_m)
+    steep = np.abs(grade) > grade_max
+    if steep.any():
+        k1 = int(np.argmax(steep))
+        kw = int(np.argmax(np.abs(grade)))
+        warnings.warn(
+            f"{where}: |grade| > {grade_max} at {int(steep.sum())} grid point(s), clipped; "
+            f"first at {grid[k1]:.0f} m (edge {edge_id[k1]}), steepest {grade[kw]:+.3f} at "
+            f"{grid[kw]:.0f} m (edge {edge_id[kw]})", SumoNetworkWarning, stacklevel=stacklevel)
+        grade = np.clip(grade, -grade_max, grade_max)
+
+    # speed limit: the lowest lane speed within half a step of each grid point
+    limit = np.full(n, np.inf)
+    for i, span in enumerate(pl.spans):
+        k_lo = max(int(math.floor(span.start_m / step_m - 0.5)) + 1, 0)
+        k_hi = min(int(math.ceil(span.end_m / step_m + 0.5)) - 1, n - 1)
+        if i == len(pl.spans) - 1:
+            k_hi = n - 1  # the grid may end up to one step beyond the route
+        if k_hi >= k_lo:
+            np.minimum(limit[k_lo:k_hi + 1], span.speed_limit_mps, out=limit[k_lo:k_hi + 1])
+    if not np.isfinite(limit).all() or (limit <= 0).any():
+        raise InputError(f"{where}: a lane of the route has no positive speed")
+
+    curvature = curvature_along(d, pl.x_m, pl.y_m, grid, curvature_window_m,
+                                sample_m=min(step_m, 2.0))
+    v_curve = curve_speed(curvature, lateral_accel_mps2)
+    target = np.minimum(limit * speed_factor, v_curve)
+    if max_speed_mps is not None:
+        target = np.minimum(target, max_speed_mps)
+
+    nodes = stops_to_nodes(pl, stops)
+    target[0] = 0.0
+    for node in nodes:
+        k = int(round(node.distance_m / step_m))
+        if k >= n:
+            raise InputError(f"{where}: stop {node.id!r} at {node.distance_m:.1f} m is beyond the "
+                             f"end of the route ({length:.1f} m)")
+        target[k] = 0.0
+    v_ref = anticipate_speed(target, float(step_m), accel_mps2, decel_mps2)
+    return OperatingCycle(
+        distance_m=grid, speed_ref_mps=v_ref, grade=grade, elevation_m=elevation,
+        speed_limit_mps=limit, nodes=nodes, name=name, curvature_1pm=curvature,
+        speed_curve_mps=v_curve, edge_id=edge_id, source=source,
+    )
+
+
+def cycle_from_route(
+    net_or_path,
+    edges=None,
+    *,
+    from_edge: str | None = None,
+    to_edge: str | None = None,
+    lane_index: int | None = None,
+    vclass: str = "truck",
+    step_m: float = 10.0,
+    grade_window_m: float = GRADE_WINDOW_M,
+    grade_max: float = GRADE_MAX,
+    curvature_window_m: float = CURVATURE_WINDOW_M,
+    lateral_accel_mps2: float = LATERAL_ACCEL_MPS2,
+    speed_factor: float = 1.0,
+    max_speed_mps: float | None = None,
+    accel_mps2: float = ACCEL_COMFORT_MPS2,
+    decel_mps2: float = DECEL_COMFORT_MPS2,
+    stops=(),
+    name: str | None = None,
+) -> OperatingCycle:
+    """The operating cycle of a SUMO route (see the module docstring for the method).
+
+    Parameters
+    ----------
+    net_or_path : sumolib.net.Net or str or os.PathLike
+        The network, or its ``.net.xml[.gz]`` file (read once per process).
+    edges : sequence of str or str, optional
+        Route edge ids (a string is split at whitespace).
+    from_edge, to_edge : str, optional
+        Instead of ``edges``: the shortest path permitted for ``vclass``.
+    lane_index : int, optional
+        Preferred lane index (0 = rightmost); default the rightmost lane
+        allowing ``vclass`` (:func:`sumo_bridge.network.route_polyline`).
+    vclass : str
+        SUMO vehicle class (``truck``).
+    step_m : float
+        Grid step [m].
+    grade_window_m : float
+        Span of the centred moving average of the elevation before the grade
+        is taken [m]; 100 m removes the kinks of polylines and DEM noise
+        but keeps real ramps (roads change grade over vertical curves of
+        hundreds of metres).
+    grade_max : float
+        Bound of |grade| [-]; steeper values are clipped with a warning.
+        0.15 is steeper than any road a 40 t truck is routed over.
+    curvature_window_m : float
+        Window of the curvature estimate [m]; 30 m spans SUMO's short shape
+        segments but still resolves junction turns.
+    lateral_accel_mps2 : float
+        Comfortable lateral acceleration in curves [m/s^2] (1.5: heavy
+        trucks, whose rollover threshold is ~3-4 m/s^2).
+    speed_factor : float
+        Multiplies the lane speed limits (SUMO's ``speedFactor``) [-].
+    max_speed_mps : float, optional
+        Cap of the target speed [m/s] (e.g. the vehicle's ``maxSpeed``);
+        None: no cap.
+    accel_mps2, decel_mps2 : float
+        Comfortable acceleration and deceleration of the driver's
+        anticipation [m/s^2].
+    stops : sequence of RouteStop or Node
+        Stops in route order (:func:`stops_to_nodes`); the reference speed is
+        0 at each stop's grid point.
+    name : str, optional
+        Cycle name (default ``"<first edge>..<last edge>"``).
+
+    Returns
+    -------
+    OperatingCycle
+        With ``curvature_1pm``, ``speed_curve_mps`` and ``edge_id`` filled.
+
+    Raises
+    ------
+    InputError
+        Missing/corrupt network, unknown or unconnected edges, edges not
+        allowing ``vclass``, stops off the route, bad parameters.
+
+    Warns
+    -----
+    SumoNetworkWarning
+        Flat network (no z); grades clipped at ``grade_max``.
+    """
+    source = ""
+    if isinstance(net_or_path, (str, os.PathLike)):
+        source = str(net_or_path)
+        net = load_network(net_or_path)
+    else:
+        net = net_or_path
+    ids = resolve_route(net, edges, from_edge, to_edge, vclass=vclass)
+    pl = _route_polyline(net, ids, lane_index, vclass, stacklevel=3)
+    return _resample(pl, step_m, grade_window_m, grade_max, curvature_window_m,
+                     lateral_accel_mps2, speed_factor, max_speed_mps, accel_mps2, decel_mps2,
+                     stops, name, source, stacklevel=3)
+
+
+# --------------------------------------------------------------------------- plot
+def plot_cycle(cycle: OperatingCycle, path) -> Path:
+    """Write a PNG: elevation (top), speed limit / curve speed / reference speed (bottom).
+
+    Parameters
+    ----------
+    cycle : OperatingCycle
+    path : str or os.PathLike
+        Output ``.png``.
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    km = cycle.distance_m / 1000.0
+    fig = Figure(figsize=(11, 6), constrained_layout=True)
+    FigureCanvasAgg(fig)
+    ax1, ax2 = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [1, 1.4]})
+    ax1.plot(km, cycle.elevation_m, color="tab:brown", lw=1)
+    ax1.set_ylabel("elevation [m]")
+    ax1.set_title(cycle.name)
+    ax1.grid(alpha=0.3)
+    vmax = float(np.max(cycle.speed_limit_mps)) * 3.6
+    ax2.plot(km, cycle.speed_limit_mps * 3.6, color="tab:gray", lw=2.5, alpha=0.5,
+             label="speed limit")
+    if cycle.speed_curve_mps is not None:
+        ax2.plot(km, np.minimum(cycle.speed_curve_mps * 3.6, 1.2 * vmax), color="tab:orange",
+                 lw=0.8, label="curve speed")
+    ax2.plot(km, cycle.speed_ref_mps * 3.6, color="tab:blue", lw=1.2, label="reference speed")
+    for node in cycle.nodes:
+        ax2.axvline(node.distance_m / 1000.0, color="tab:red", lw=0.6, alpha=0.6)
+    ax2.set_ylim(0, 1.25 * vmax)
+    ax2.set_ylabel("speed [km/h]")
+    ax2.set_xlabel("distance [km]")
+    ax2.legend(loc="lower right", fontsize="small")
+    ax2.grid(alpha=0.3)
+    out = Path(path)
+    fig.savefig(out, dpi=120)
+    return out

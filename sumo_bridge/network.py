@@ -1,0 +1,589 @@
+"""SUMO networks and routes: read a ``.net.xml``, validate a route, walk it into a 3-D polyline.
+
+The polyline is the raw material of an operating cycle
+(:func:`sumo_bridge.cycle.cycle_from_route`): coordinates ``x, y, z`` [m],
+the distance along the route [m] and, per point, the edge, lane and lane
+speed limit of the stretch that starts at that point.
+
+Walking a route
+---------------
+For consecutive edges ``e_i, e_i+1`` the walk takes the lane used on
+``e_i``, its connection to ``e_i+1``, the connection's via (internal
+junction) lane and follows the via lanes until the via id is empty, then
+continues on the connection's target lane. Every lane contributes its
+``getShape3D()``; the distance along a lane is its 3-D shape length scaled
+to the lane's ``length`` attribute, so that distances are SUMO lane
+positions and the route length is the sum of the lane lengths, internal
+lanes included.
+
+Lane choice: on the first edge the preferred lane (``lane_index``, or the
+rightmost lane allowing the vehicle class) is used; on later edges the walk
+stays on the lane the previous connection leads to. Where that lane has no
+connection to the next edge, the nearest lane of the same edge (by index)
+that does is used instead: a lane change at the start of the edge. The
+lateral jump of a lane change (and the gap of a network built without
+internal links) is not counted as distance (SUMO keeps the lane position on
+a lane change) and is blended linearly into the new lane's shape over
+:data:`LANE_CHANGE_BLEND_M` per lane width of offset, so that it does not
+show up as a sharp curve.
+Among the connections of a lane to the next edge the one whose target lane
+is closest to the preferred lane index is taken.
+"""
+
+from __future__ import annotations
+
+import gzip
+import os
+import warnings
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from vehicle_model.errors import InputError
+
+__all__ = [
+    "LANE_CHANGE_BLEND_M",
+    "LaneSpan",
+    "RoutePolyline",
+    "RouteStop",
+    "SumoNetworkWarning",
+    "VehicleRoute",
+    "clear_network_cache",
+    "load_network",
+    "read_vehicle_routes",
+    "resolve_route",
+    "route_polyline",
+]
+
+#: distance over which a lane change's offset is blended into the new lane, per lane width
+#: (3.2 m) of offset, at least once [m]
+LANE_CHANGE_BLEND_M = 100.0
+#: two lane ends closer than this are the same point [m]
+_JOIN_TOL_M = 0.2
+
+_NET_CACHE: dict = {}
+
+
+class SumoNetworkWarning(UserWarning):
+    """A SUMO network or route is usable but doubtful (e.g. it has no elevation)."""
+
+
+# --------------------------------------------------------------------------- network
+def load_network(path):
+    """Read a SUMO network with its internal (junction) lanes, cached per path.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        ``.net.xml`` or ``.net.xml.gz`` file.
+
+    Returns
+    -------
+    sumolib.net.Net
+        Read with ``sumolib.net.readNet(path, withInternal=True)``. The same
+        object is returned for the same file as long as its size and
+        modification time are unchanged; do not modify it.
+
+    Raises
+    ------
+    InputError
+        The file is missing, is not a readable SUMO network, or has no edges.
+    """
+    p = Path(path)
+    try:
+        st = p.stat()
+    except OSError as exc:
+        raise InputError(f"{p}: cannot read SUMO network ({exc.strerror or 'missing'})") from None
+    if not p.is_file():
+        raise InputError(f"{p}: cannot read SUMO network (not a file)")
+    key = (str(p.resolve()), st.st_size, st.st_mtime_ns)
+    net = _NET_CACHE.get(key)
+    if net is not None:
+        return net
+    import sumolib
+
+    try:
+        net = sumolib.net.readNet(str(p), withInternal=True)
+    except Exception as exc:  # lxml/sax/gzip errors: anything means "not a network"
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise InputError(f"{p}: not a readable SUMO network ({msg})") from None
+    if not any(e.getFunction() == "" for e in net.getEdges(withInternal=False)):
+        raise InputError(f"{p}: no edges found (is it a SUMO .net.xml network?)")
+    _NET_CACHE[key] = net
+    return net
+
+
+def clear_network_cache() -> None:
+    """Forget the networks read by :func:`load_network`."""
+    _NET_CACHE.clear()
+
+
+def _as_net(net_or_path):
+    if isinstance(net_or_path, (str, os.PathLike)):
+        return load_network(net_or_path)
+    return net_or_path
+
+
+def _edge(net, edge_id, what="route"):
+    if not net.hasEdge(edge_id):
+        raise InputError(f"{what}: unknown edge {edge_id!r} (not in the network)")
+    return net.getEdge(edge_id)
+
+
+def resolve_route(net, edges=None, from_edge=None, to_edge=None, vclass="truck"):
+    """A validated list of (normal) edge ids for a route.
+
+    Parameters
+    ----------
+    net : sumolib.net.Net or path
+        The network (a path is read with :func:`load_network`).
+    edges : sequence of str or str, optional
+        The route's edge ids (a string is split at whitespace, as in SUMO's
+        ``<route edges="...">``). Internal edges (ids starting with ``:``)
+        are dropped: the walk adds them.
+    from_edge, to_edge : str, optional
+        Instead of ``edges``: the shortest path (by length, internal lanes
+        included) from ``from_edge`` to ``to_edge`` that ``vclass`` may use
+        (``net.getShortestPath(a, b, vClass=vclass)``).
+    vclass : str
+        SUMO vehicle class the route must permit.
+
+    Returns
+    -------
+    list of str
+
+    Raises
+    ------
+    InputError
+        Unknown edge, an edge ``vclass`` may not use, consecutive edges that
+        are not connected (or whose connections exclude ``vclass``), or no
+        path between ``from_edge`` and ``to_edge``.
+    """
+    net = _as_net(net)
+    if edges is not None and (from_edge is not None or to_edge is not None):
+        raise InputError("route: give either the edges or from/to edges, not both")
+    if edges is None:
+        if from_edge is None or to_edge is None:
+            raise InputError("route: give the edges, or both a from and a to edge")
+        a = _edge(net, from_edge, "route from")
+        b = _edge(net, to_edge, "route to")
+        for e in (a, b):
+            if not e.allows(vclass):
+                raise InputError(f"route: edge {e.getID()!r} does not allow vClass {vclass}")
+        path, _cost = net.getShortestPath(a, b, vClass=vclass)
+        if path is None:
+            raise InputError(f"route: no path for vClass {vclass} from edge {from_edge!r} "
+                             f"to edge {to_edge!r}")
+        ids = [e.getID() for e in path if e.getFunction() == ""]
+    else:
+        ids = edges.split() if isinstance(edges, str) else [str(e) for e in edges]
+        ids = [e for e in ids if not e.startswith(":")]
+    if not ids:
+        raise InputError("route: no edges")
+    objs = [_edge(net, e) for e in ids]
+    for e in objs:
+        if not e.allows(vclass):
+            raise InputError(f"route: edge {e.getID()!r} does not allow vClass {vclass}")
+    for a, b in zip(objs[:-1], objs[1:], strict=True):
+        if b not in a.getOutgoing():
+            raise InputError(f"route: edges {a.getID()!r} and {b.getID()!r} are not connected")
+        if b not in a.getAllowedOutgoing(vclass):
+            raise InputError(f"route: the connection from edge {a.getID()!r} to edge "
+                             f"{b.getID()!r} does not allow vClass {vclass}")
+    return ids
+
+
+# --------------------------------------------------------------------------- polyline
+@dataclass(frozen=True)
+class LaneSpan:
+    """One lane of a walked route.
+
+    Parameters
+    ----------
+    lane_id, edge_id : str
+        SUMO ids (internal ones start with ``:``).
+    start_m : float
+        Distance along the route where the lane starts [m].
+    length_m : float
+        SUMO lane length [m].
+    speed_limit_mps : float
+        The lane's speed [m/s].
+    """
+
+    lane_id: str
+    edge_id: str
+    start_m: float
+    length_m: float
+    speed_limit_mps: float
+
+    @property
+    def end_m(self) -> float:
+        return self.start_m + self.length_m
+
+    @property
+    def internal(self) -> bool:
+        return self.edge_id.startswith(":")
+
+
+@dataclass(frozen=True, eq=False)
+class RoutePolyline:
+    """A route walked into one 3-D polyline (see the module docstring).
+
+    Arrays have one entry per point. ``edge_id``, ``lane_id`` and
+    ``speed_limit_mps`` belong to the stretch from the point to the next one
+    (the last point repeats the last lane's values).
+
+    Parameters
+    ----------
+    x_m, y_m, z_m : numpy.ndarray
+        Coordinates [m] (network coordinates; lane changes blended).
+    distance_m : numpy.ndarray
+        Distance along the route [m], strictly increasing from 0
+        (SUMO lane positions, 3-D).
+    edge_id, lane_id : numpy.ndarray of str
+        Edge and lane of the stretch starting at each point.
+    speed_limit_mps : numpy.ndarray
+        Lane speed [m/s] of that stretch.
+    spans : tuple of LaneSpan
+        The lanes in route order.
+    edges : tuple of str
+        The route's normal edges.
+    flat : bool
+        True when the route has no elevation (all z = 0).
+    """
+
+    x_m: np.ndarray
+    y_m: np.ndarray
+    z_m: np.ndarray
+    distance_m: np.ndarray
+    edge_id: np.ndarray
+    lane_id: np.ndarray
+    speed_limit_mps: np.ndarray
+    spans: tuple[LaneSpan, ...]
+    edges: tuple[str, ...]
+    flat: bool = False
+
+    @property
+    def length_m(self) -> float:
+        """Route length [m] (the sum of the lane lengths)."""
+        return float(self.distance_m[-1])
+
+    def edge_start_m(self, edge_id: str, after_m: float = 0.0) -> float:
+        """Distance where the first lane of ``edge_id`` at or after ``after_m`` starts [m].
+
+        Raises
+        ------
+        KeyError
+            The edge is not on the route after ``after_m``.
+        """
+        for span in self.spans:
+            if span.edge_id == edge_id and span.start_m >= after_m - 1e-6:
+                return span.start_m
+        raise KeyError(edge_id)
+
+
+def _lanes_allowing(edge, vclass):
+    return [ln for ln in edge.getLanes() if ln.allows(vclass)]
+
+
+def _preferred_index(edge, lane_index, vclass):
+    lanes = _lanes_allowing(edge, vclass)
+    if lane_index is None:
+        return lanes[0].getIndex()  # SUMO index 0 is the rightmost lane
+    k = min(int(lane_index), edge.getLaneNumber() - 1)
+    return min((ln.getIndex() for ln in lanes), key=lambda i: (abs(i - k), i))
+
+
+def _connections_to(lane, next_edge, vclass):
+    return [c for c in lane.getOutgoing()
+            if c.getTo() is next_edge and c.allows(vclass) and c.getToLane().allows(vclass)]
+
+
+def _pick_lane(edge, start_index, next_edge, vclass):
+    """Lane of ``edge`` nearest to ``start_index`` that allows vclass and reaches next_edge."""
+    lanes = _lanes_allowing(edge, vclass)
+    if next_edge is not None:
+        lanes = [ln for ln in lanes if _connections_to(ln, next_edge, vclass)]
+    if not lanes:
+        raise InputError(f"route: no lane of edge {edge.getID()!r} connects to edge "
+                         f"{next_edge.getID()!r} for this vClass")
+    return min(lanes, key=lambda ln: (abs(ln.getIndex() - start_index), ln.getIndex()))
+
+
+def _lane_points(lane):
+    """3-D shape of a lane and the lane position of each point [m]."""
+    pts = np.asarray(lane.getShape3D(), dtype=np.float64).reshape(-1, 3)
+    seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    keep = np.concatenate([[True], seg > 1e-9])
+    pts, seg = pts[keep], seg[keep[1:]]
+    length = float(lane.getLength())
+    total = float(seg.sum())
+    if pts.shape[0] < 2 or total <= 1e-9:
+        # degenerate shape: a straight stretch of the lane's length
+        p0 = pts[0]
+        pts = np.vstack([p0, p0 + np.array([1e-9, 0.0, 0.0])])
+        return pts, np.array([0.0, length])
+    return pts, np.concatenate([[0.0], np.cumsum(seg)]) * (length / total)
+
+
+def route_polyline(net, edges, lane_index=None, vclass="truck"):
+    """Walk a route into one 3-D polyline, internal junction lanes included.
+
+    Parameters
+    ----------
+    net : sumolib.net.Net or path
+        Network read with internal lanes (:func:`load_network`).
+    edges : sequence of str or str
+        Route edges (validated with :func:`resolve_route`).
+    lane_index : int, optional
+        Preferred lane index on every edge (0 = rightmost; clamped to the
+        edge's lanes allowing ``vclass``). Default: the rightmost lane that
+        allows ``vclass``. See the module docstring for lane changes.
+    vclass : str
+        SUMO vehicle class.
+
+    Returns
+    -------
+    RoutePolyline
+
+    Warns
+    -----
+    SumoNetworkWarning
+        The route has no elevation (every z is 0): the cycle will be flat.
+    """
+    return _route_polyline(_as_net(net), edges, lane_index, vclass, stacklevel=3)
+
+
+def _route_polyline(net, edges, lane_index, vclass, stacklevel):
+    ids = resolve_route(net, edges, vclass=vclass)
+    objs = [net.getEdge(e) for e in ids]
+    lanes = []  # in route order
+    pref = _preferred_index(objs[0], lane_index, vclass)
+    entry = None
+    for i, edge in enumerate(objs):
+        nxt = objs[i + 1] if i + 1 < len(objs) else None
+        start = pref if entry is None else entry.getIndex()
+        if entry is not None and entry.allows(vclass) and (
+                nxt is None or _connections_to(entry, nxt, vclass)):
+            lane = entry
+        else:
+            lane = _pick_lane(edge, start, nxt, vclass)
+        lanes.append(lane)
+        if nxt is None:
+            break
+        pref_next = _preferred_index(nxt, lane_index, vclass)
+        conn = min(_connections_to(lane, nxt, vclass),
+                   key=lambda c: (abs(c.getToLane().getIndex() - pref_next),
+                                  c.getToLane().getIndex()))
+        via = conn.getViaLaneID() or ""
+        while via:
+            vlane = net.getLane(via)
+            lanes.append(vlane)
+            out = vlane.getOutgoing()
+            via = (out[0].getViaLaneID() or "") if out else ""
+        entry = conn.getToLane()
+
+    xs, ds, eids, lids, vs, spans = [], [], [], [], [], []
+    pos = 0.0
+    last = None
+    for lane in lanes:
+        if lane.getLength() <= 1e-6:
+            continue
+        pts, cum = _lane_points(lane)
+        eid, lid, v = lane.getEdge().getID(), lane.getID(), float(lane.getSpeed())
+        spans.append(LaneSpan(lid, eid, pos, float(lane.getLength()), v))
+        if last is not None:
+            offset = last - pts[0]
+            if np.linalg.norm(offset) > _JOIN_TOL_M:
+                shift = max(np.linalg.norm(offset) / 3.2, 1.0)  # in lane widths
+                blend = min(LANE_CHANGE_BLEND_M * shift, cum[-1])
+                if blend < cum[-1] and not np.isclose(cum, blend).any():
+                    # a vertex where the blend ends, so that it ends there
+                    j = int(np.searchsorted(cum, blend))
+                    q = np.array([np.interp(blend, cum, pts[:, i]) for i in range(3)])
+                    pts = np.insert(pts, j, q, axis=0)
+                    cum = np.insert(cum, j, blend)
+                w = np.clip(1.0 - cum / blend, 0.0, 1.0)
+                pts = pts + w[:, None] * offset[None, :]
+            # the first point coincides with the previous lane's end: it now starts this lane
+            pts, cum = pts[1:], cum[1:]
+            eids[-1], lids[-1], vs[-1] = eid, lid, v
+        xs.append(pts)
+        ds.append(cum + pos)
+        eids.extend([eid] * len(cum))
+        lids.extend([lid] * len(cum))
+        vs.extend([v] * len(cum))
+        pos += float(lane.getLength())
+        last = pts[-1] if len(pts) else last
+    p = np.vstack(xs)
+    d = np.concatenate(ds)
+    eid_a = np.array(eids, dtype=object)
+    # last point: the end of the route, attributes of the last lane
+    flat = bool(np.all(np.abs(p[:, 2]) < 1e-9))
+    if flat:
+        warnings.warn(f"route {ids[0]} .. {ids[-1]}: the route has no elevation (every z is 0; "
+                      "a 2-D network?); the cycle will be flat (grade 0). Build the network "
+                      "from 3-D shapes or a DEM (netconvert --heightmap.geotiff / --osm.elevation)",
+                      SumoNetworkWarning, stacklevel=stacklevel)
+    return RoutePolyline(
+        x_m=p[:, 0].copy(), y_m=p[:, 1].copy(), z_m=p[:, 2].copy(), distance_m=d, edge_id=eid_a,
+        lane_id=np.array(lids, dtype=object), speed_limit_mps=np.array(vs, dtype=np.float64),
+        spans=tuple(spans), edges=tuple(ids), flat=flat,
+    )
+
+
+# --------------------------------------------------------------------------- stops & routes
+@dataclass(frozen=True)
+class RouteStop:
+    """A stop on a route edge, SUMO-style (the vehicle stops at ``end_pos_m``).
+
+    Parameters
+    ----------
+    edge_id : str
+        Edge of the stop (a lane id such as ``E1_0`` is accepted too).
+    end_pos_m : float, optional
+        Position on the edge's lane [m]; negative counts from the lane's
+        end (SUMO convention); default: the end of the lane.
+    service_time_s, loading_time_s, mass_delta_kg, charger_power_w : float
+        As in :class:`vehicle_model.cycle.Node` [s, s, kg, W].
+    id : str
+        Name of the stop (becomes the node id).
+    """
+
+    edge_id: str
+    end_pos_m: float | None = None
+    service_time_s: float = 0.0
+    loading_time_s: float = 0.0
+    mass_delta_kg: float = 0.0
+    charger_power_w: float = 0.0
+    id: str = ""
+
+
+@dataclass(frozen=True)
+class VehicleRoute:
+    """A vehicle's route and stops read from a SUMO route file.
+
+    Parameters
+    ----------
+    id : str
+        Vehicle id.
+    edges : tuple of str
+        Route edges.
+    stops : tuple of RouteStop
+        Stops given by ``lane``/``edge`` (+ ``endPos``, ``duration``), or by
+        ``chargingStation``/``busStop``/``containerStop``/``parkingArea``
+        when the stopping place is in ``additional_files``.
+    vtype : str
+        The vehicle's ``type`` attribute.
+    params : dict
+        The stop-independent ``<param>`` children of the vehicle.
+    """
+
+    id: str
+    edges: tuple[str, ...]
+    stops: tuple[RouteStop, ...] = ()
+    vtype: str = ""
+    params: dict = field(default_factory=dict)
+
+
+_PLACES = ("chargingStation", "busStop", "containerStop", "parkingArea")
+#: stop <param> keys ``truck_energy.<field>`` read into RouteStop fields
+_PARAM_PREFIX = "truck_energy."
+_STOP_FIELDS = ("service_time_s", "loading_time_s", "mass_delta_kg", "charger_power_w")
+
+
+def _parse_xml(path):
+    p = Path(path)
+    try:
+        if p.suffix == ".gz":
+            with gzip.open(p) as fh:
+                return ET.parse(fh).getroot()
+        return ET.parse(p).getroot()
+    except OSError as exc:
+        raise InputError(f"{p}: cannot read ({exc.strerror or exc})") from None
+    except ET.ParseError as exc:
+        raise InputError(f"{p}: not valid XML ({exc})") from None
+
+
+def read_vehicle_routes(path, additional_files=()):
+    """Read the vehicles (and their routes and stops) of a SUMO route file.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        ``.rou.xml`` with ``<vehicle>`` elements whose route is a nested
+        ``<route edges=...>`` or a ``route="id"`` reference.
+    additional_files : sequence of path
+        Files defining stopping places (``<chargingStation lane=...
+        endPos=...>`` etc.) referenced by stops.
+
+    Notes
+    -----
+    A stop's ``duration`` becomes ``service_time_s``; a ``chargingStation``
+    gives ``charger_power_w = power * efficiency`` (what SUMO charges);
+    ``<param key="truck_energy.<field>" value=.../>`` children of the stop
+    set (override) the :class:`RouteStop` fields ``service_time_s``,
+    ``loading_time_s``, ``mass_delta_kg``, ``charger_power_w``.
+
+    Returns
+    -------
+    list of VehicleRoute
+    """
+    root = _parse_xml(path)
+    places = {}
+    for add in additional_files:
+        for tag in _PLACES:
+            for el in _parse_xml(add).iter(tag):
+                places[(tag, el.get("id"))] = el
+    routes = {r.get("id"): r for r in root.findall("route")}
+    out = []
+    for veh in root.iter("vehicle"):
+        vid = veh.get("id", "?")
+        rel = veh.find("route")
+        if rel is None:
+            rel = routes.get(veh.get("route", ""))
+        if rel is None:
+            raise InputError(f"{path}: vehicle {vid!r} has no route")
+        edges = tuple(rel.get("edges", "").split())
+        stops = []
+        for k, st in enumerate(list(rel.findall("stop")) + list(veh.findall("stop"))):
+            sid = st.get("id") or f"{vid}.stop{k}"
+            lane = st.get("lane")
+            edge = st.get("edge")
+            end = st.get("endPos")
+            charger = None
+            for tag in _PLACES:
+                if st.get(tag):
+                    el = places.get((tag, st.get(tag)))
+                    if el is None:
+                        raise InputError(f"{path}: stop {sid!r} of vehicle {vid!r}: {tag} "
+                                         f"{st.get(tag)!r} is not in the additional files")
+                    lane, end = el.get("lane"), el.get("endPos", end)
+                    charger = el if tag == "chargingStation" else None
+                    sid = st.get("id") or st.get(tag)
+            if lane is not None:
+                edge = lane[: lane.rfind("_")]
+            if edge is None:
+                raise InputError(f"{path}: stop {sid!r} of vehicle {vid!r} has no lane or edge")
+            kw = {"service_time_s": float(st.get("duration", 0.0))}
+            if charger is not None:  # SUMO charges with power x efficiency
+                kw["charger_power_w"] = (float(charger.get("power", 0.0))
+                                         * float(charger.get("efficiency", 0.95)))
+            for par in st.findall("param"):
+                key = (par.get("key") or "").removeprefix(_PARAM_PREFIX)
+                if key in _STOP_FIELDS:
+                    try:
+                        kw[key] = float(par.get("value"))
+                    except (TypeError, ValueError):
+                        raise InputError(f"{path}: stop {sid!r} of vehicle {vid!r}: param "
+                                         f"{par.get('key')} is not a number") from None
+            try:
+                stops.append(RouteStop(edge, None if end is None else float(end), id=sid, **kw))
+            except ValueError:
+                raise InputError(f"{path}: stop {sid!r} of vehicle {vid!r}: endPos/duration "
+                                 "is not a number") from None
+        params = {p_.get("key"): p_.get("value") for p_ in veh.findall("param")}
+        out.append(VehicleRoute(vid, edges, tuple(stops), veh.get("type", ""), params))
+    return out

@@ -135,7 +135,7 @@ T_MOTOR_POWER_MIN_W = 21
 N_TRACE = len(TRACE_FIELDS)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _eta(p, pnorm):
     """Fig. 1: linear interpolation of the curve's points, held constant outside (= np.interp)."""
     n = int(p[P_ETA_N])
@@ -150,7 +150,7 @@ def _eta(p, pnorm):
     return p[P_ETA_Y + n - 1]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _fuel_rate(p, p_ice):
     """Fuel mass flow [kg/s] of the engine at power ``p_ice`` (Eq. 12 integrand).
 
@@ -164,7 +164,7 @@ def _fuel_rate(p, p_ice):
     return pe / (_eta(p, pe / p[P_ICE_PMAX]) * p[P_LHV])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _force_max(ft1, pw1, ft2, pw2, vbar):
     """Eq. (6) summed over the engine and electric drivelines at mean speed vbar."""
     f1 = ft1
@@ -176,7 +176,7 @@ def _force_max(ft1, pw1, ft2, pw2, vbar):
     return f1 + f2
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _x_limits(p):
     """Motor electrical power limits (all motors) from the pack limits, Eq. (16) exactly.
 
@@ -197,7 +197,7 @@ def _x_limits(p):
     return x_max, x_min
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def run_one(p, step, v_ref, sin_t, cos_t, dmass, enforce_soc, record, trace, out):
     """Simulate one vehicle over one cycle; write the summary into ``out``.
 
@@ -240,12 +240,39 @@ def run_one(p, step, v_ref, sin_t, cos_t, dmass, enforce_soc, record, trace, out
     ft_ice = p[P_ICE_FT] if has_ice else 0.0
     p_th = p[P_ICE_PTH]
 
-    for j in range(N_SUMMARY):
-        out[j] = 0.0
-    out[S_STALL_DISTANCE_M] = np.nan
-    out[S_BATTERY_EMPTY_DISTANCE_M] = np.nan
+    acc_aero_j = 0.0
+    acc_battery_empty_distance_m = 0.0
+    acc_battery_energy_j = 0.0
+    acc_battery_in_j = 0.0
+    acc_battery_loss_j = 0.0
+    acc_battery_out_j = 0.0
+    acc_battery_throughput_j = 0.0
+    acc_braking_j = 0.0
+    acc_distance_driven_m = 0.0
+    acc_electric_wheel_j = 0.0
+    acc_engine_energy_j = 0.0
+    acc_friction_brake_j = 0.0
+    acc_fuel_energy_j = 0.0
+    acc_fuel_kg = 0.0
+    acc_ice_below_threshold_s = 0.0
+    acc_ice_charging_j = 0.0
+    acc_kinetic_j = 0.0
+    acc_max_speed_shortfall_mps = 0.0
+    acc_motor_loss_j = 0.0
+    acc_potential_j = 0.0
+    acc_regenerated_j = 0.0
+    acc_rolling_j = 0.0
+    acc_soc_final = 0.0
+    acc_soc_min = 0.0
+    acc_stalled = 0.0
+    acc_stall_distance_m = 0.0
+    acc_time_on_road_s = 0.0
+    acc_traction_j = 0.0
+    acc_transmission_loss_j = 0.0
+    acc_stall_distance_m = np.nan
+    acc_battery_empty_distance_m = np.nan
     soc = p[P_SOC0]
-    out[S_SOC_MIN] = soc
+    acc_soc_min = soc
     v0 = p[P_V0]
     t = 0.0
     fuel = 0.0
@@ -318,7 +345,7 @@ def run_one(p, step, v_ref, sin_t, cos_t, dmass, enforce_soc, record, trace, out
                     if dstop > ds:
                         dstop = ds
                 stalled = True
-                out[S_STALL_DISTANCE_M] = k * ds + dstop
+                acc_stall_distance_m = k * ds + dstop
                 last = k
                 break
         else:
@@ -369,7 +396,7 @@ def run_one(p, step, v_ref, sin_t, cos_t, dmass, enforce_soc, record, trace, out
         p_ice = f_ice * vbar / eta_ice if has_ice else 0.0
         mdot = _fuel_rate(p, p_ice) if has_ice else 0.0
         if hybrid and p_ice > 0.0 and p_ice < p_th * (1.0 - 1e-9):
-            out[S_ICE_BELOW_THRESHOLD_S] += dt
+            acc_ice_below_threshold_s += dt
         # ------------------------------------------------- electric chain (Eqs. 13-18, 28-32)
         p_elw = f_el * vbar
         pm = 0.0
@@ -378,49 +405,49 @@ def run_one(p, step, v_ref, sin_t, cos_t, dmass, enforce_soc, record, trace, out
             pm = p_elw / eta_el if p_elw >= 0.0 else p_elw * eta_el         # Eq. (13)
             x = pm + kappa * abs(pm)                                         # Eqs. (14), (31)
             p_bat = x + beta * x * x                                         # Eqs. (14), (28)
-            out[S_MOTOR_LOSS_J] += kappa * abs(pm) * dt
-            out[S_BATTERY_LOSS_J] += beta * x * x * dt
-            out[S_TRANSMISSION_LOSS_J] += abs(pm - p_elw) * dt
-            out[S_ELECTRIC_WHEEL_J] += f_el * ds
+            acc_motor_loss_j += kappa * abs(pm) * dt
+            acc_battery_loss_j += beta * x * x * dt
+            acc_transmission_loss_j += abs(pm - p_elw) * dt
+            acc_electric_wheel_j += f_el * ds
             soc_new = soc - p_bat * dt / cap                                 # Eq. (18)
             if p_bat >= 0.0:
-                out[S_BATTERY_OUT_J] += p_bat * dt
+                acc_battery_out_j += p_bat * dt
             else:
-                out[S_BATTERY_IN_J] -= p_bat * dt
+                acc_battery_in_j -= p_bat * dt
                 if f < 0.0:
-                    out[S_REGENERATED_J] -= p_bat * dt
+                    acc_regenerated_j -= p_bat * dt
                 else:
-                    out[S_ICE_CHARGING_J] -= p_bat * dt
-            out[S_BATTERY_THROUGHPUT_J] += abs(p_bat) * dt                # Eq. (33)
+                    acc_ice_charging_j -= p_bat * dt
+            acc_battery_throughput_j += abs(p_bat) * dt                # Eq. (33)
             if enforce_soc and not empty and soc_new <= soc_lo and p_bat > 0.0:
                 empty = True
                 frac = (soc - soc_lo) / (soc - soc_new)
-                out[S_BATTERY_EMPTY_DISTANCE_M] = (k + frac) * ds
+                acc_battery_empty_distance_m = (k + frac) * ds
             if record:
                 trace[k, T_MOTOR_POWER_W] = pm
                 trace[k, T_MOTOR_LOSS_W] = kappa * abs(pm)
                 trace[k, T_BATTERY_LOSS_W] = beta * x * x
             soc_prev = soc
             soc = soc_new
-            if soc < out[S_SOC_MIN]:
-                out[S_SOC_MIN] = soc
+            if soc < acc_soc_min:
+                acc_soc_min = soc
         else:
             soc_prev = soc
         if has_ice:
-            out[S_TRANSMISSION_LOSS_J] += f_ice * vbar * (1.0 / eta_ice - 1.0) * dt
+            acc_transmission_loss_j += f_ice * vbar * (1.0 / eta_ice - 1.0) * dt
         # ---------------------------------------------------------- energy terms
-        out[S_AERO_J] += caero * ds * (v0 * v0 + a * ds)
-        out[S_ROLLING_J] += m * GRAVITY * p[P_CRR] * cos_t[k] * ds
-        out[S_POTENTIAL_J] += m * GRAVITY * sin_t[k] * ds
-        out[S_KINETIC_J] += m * a * ds
+        acc_aero_j += caero * ds * (v0 * v0 + a * ds)
+        acc_rolling_j += m * GRAVITY * p[P_CRR] * cos_t[k] * ds
+        acc_potential_j += m * GRAVITY * sin_t[k] * ds
+        acc_kinetic_j += m * a * ds
         fw = A * a + B
         if fw >= 0.0:
-            out[S_TRACTION_J] += fw * ds
+            acc_traction_j += fw * ds
         else:
-            out[S_BRAKING_J] -= fw * ds
-        out[S_FRICTION_BRAKE_J] -= f_fric * ds
-        out[S_ENGINE_ENERGY_J] += p_ice * dt
-        out[S_FUEL_ENERGY_J] += mdot * dt * p[P_LHV]
+            acc_braking_j -= fw * ds
+        acc_friction_brake_j -= f_fric * ds
+        acc_engine_energy_j += p_ice * dt
+        acc_fuel_energy_j += mdot * dt * p[P_LHV]
         sf = vt - u
         if sf > shortfall:
             shortfall = sf
@@ -474,16 +501,45 @@ def run_one(p, step, v_ref, sin_t, cos_t, dmass, enforce_soc, record, trace, out
         trace[last, T_BATTERY_POWER_MIN_W] = np.nan
         trace[last, T_MOTOR_POWER_MAX_W] = np.nan
         trace[last, T_MOTOR_POWER_MIN_W] = np.nan
-    out[S_TIME_ON_ROAD_S] = t
-    out[S_DISTANCE_DRIVEN_M] = last * ds if not stalled else out[S_STALL_DISTANCE_M]
-    out[S_FUEL_KG] = fuel
-    out[S_BATTERY_ENERGY_J] = out[S_BATTERY_OUT_J] - out[S_BATTERY_IN_J]
-    out[S_SOC_FINAL] = soc
-    out[S_MAX_SPEED_SHORTFALL_MPS] = shortfall
-    out[S_STALLED] = 1.0 if stalled else 0.0
+    acc_time_on_road_s = t
+    acc_distance_driven_m = last * ds if not stalled else acc_stall_distance_m
+    acc_fuel_kg = fuel
+    acc_battery_energy_j = acc_battery_out_j - acc_battery_in_j
+    acc_soc_final = soc
+    acc_max_speed_shortfall_mps = shortfall
+    acc_stalled = 1.0 if stalled else 0.0
+    out[S_AERO_J] = acc_aero_j
+    out[S_BATTERY_EMPTY_DISTANCE_M] = acc_battery_empty_distance_m
+    out[S_BATTERY_ENERGY_J] = acc_battery_energy_j
+    out[S_BATTERY_IN_J] = acc_battery_in_j
+    out[S_BATTERY_LOSS_J] = acc_battery_loss_j
+    out[S_BATTERY_OUT_J] = acc_battery_out_j
+    out[S_BATTERY_THROUGHPUT_J] = acc_battery_throughput_j
+    out[S_BRAKING_J] = acc_braking_j
+    out[S_DISTANCE_DRIVEN_M] = acc_distance_driven_m
+    out[S_ELECTRIC_WHEEL_J] = acc_electric_wheel_j
+    out[S_ENGINE_ENERGY_J] = acc_engine_energy_j
+    out[S_FRICTION_BRAKE_J] = acc_friction_brake_j
+    out[S_FUEL_ENERGY_J] = acc_fuel_energy_j
+    out[S_FUEL_KG] = acc_fuel_kg
+    out[S_ICE_BELOW_THRESHOLD_S] = acc_ice_below_threshold_s
+    out[S_ICE_CHARGING_J] = acc_ice_charging_j
+    out[S_KINETIC_J] = acc_kinetic_j
+    out[S_MAX_SPEED_SHORTFALL_MPS] = acc_max_speed_shortfall_mps
+    out[S_MOTOR_LOSS_J] = acc_motor_loss_j
+    out[S_POTENTIAL_J] = acc_potential_j
+    out[S_REGENERATED_J] = acc_regenerated_j
+    out[S_ROLLING_J] = acc_rolling_j
+    out[S_SOC_FINAL] = acc_soc_final
+    out[S_SOC_MIN] = acc_soc_min
+    out[S_STALLED] = acc_stalled
+    out[S_STALL_DISTANCE_M] = acc_stall_distance_m
+    out[S_TIME_ON_ROAD_S] = acc_time_on_road_s
+    out[S_TRACTION_J] = acc_traction_j
+    out[S_TRANSMISSION_LOSS_J] = acc_transmission_loss_j
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def run_batch(params, step, v_ref, sin_t, cos_t, dmass, enforce_soc):
     """:func:`run_one` for every row of ``params`` (N, N_PARAMS), in parallel; (N, N_SUMMARY)."""
     nv = params.shape[0]
@@ -494,7 +550,7 @@ def run_batch(params, step, v_ref, sin_t, cos_t, dmass, enforce_soc):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def road_load_floor(mass_kg, crr, caero, step, v_ref, sin_t, cos_t):
     """Benchmark floor: the bare road-load loop (Eq. 2 on v_ref, no limits) [J]."""
     e = 0.0
@@ -508,9 +564,16 @@ def road_load_floor(mass_kg, crr, caero, step, v_ref, sin_t, cos_t):
     return e
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def road_load_floor_batch(masses, crr, caero, step, v_ref, sin_t, cos_t):
     out = np.empty(masses.size)
     for i in prange(masses.size):
         out[i] = road_load_floor(masses[i], crr, caero, step, v_ref, sin_t, cos_t)
     return out
+
+
+def numba_threads() -> int:
+    """Number of threads the parallel batch uses."""
+    import numba
+
+    return numba.get_num_threads()

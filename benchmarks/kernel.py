@@ -95,7 +95,7 @@ def main(argv=None):
             c = vehicles[0].chassis
             K.road_load_floor_batch(masses[:1], c.rolling_resistance, aero_coefficient_kgpm(c), step,
                                     v_ref, sin_t, cos_t)
-            t_f = best(lambda m=masses: K.road_load_floor_batch(
+            t_f = best(lambda m=masses, c=c: K.road_load_floor_batch(
                 m, c.rolling_resistance, aero_coefficient_kgpm(c), step, v_ref, sin_t, cos_t),
                 args.repeat)
             rows.append((name, n, t_k, n / t_k, n / t_f, t_f / t_k))

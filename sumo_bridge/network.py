@@ -479,6 +479,10 @@ class VehicleRoute:
         The vehicle's ``type`` attribute.
     params : dict
         The stop-independent ``<param>`` children of the vehicle.
+    error : str or None
+        Only with ``read_vehicle_routes(..., strict=False)``: why the
+        vehicle's route or stops could not be read (one line naming the file
+        and element); ``edges``/``stops`` are then incomplete.
     """
 
     id: str
@@ -486,6 +490,7 @@ class VehicleRoute:
     stops: tuple[RouteStop, ...] = ()
     vtype: str = ""
     params: dict = field(default_factory=dict)
+    error: str | None = None
 
 
 _PLACES = ("chargingStation", "busStop", "containerStop", "parkingArea")
@@ -507,7 +512,7 @@ def _parse_xml(path):
         raise InputError(f"{p}: not valid XML ({exc})") from None
 
 
-def read_vehicle_routes(path, additional_files=()):
+def read_vehicle_routes(path, additional_files=(), *, strict=True):
     """Read the vehicles (and their routes and stops) of a SUMO route file.
 
     Parameters
@@ -518,6 +523,11 @@ def read_vehicle_routes(path, additional_files=()):
     additional_files : sequence of path
         Files defining stopping places (``<chargingStation lane=...
         endPos=...>`` etc.) referenced by stops.
+    strict : bool
+        True: a vehicle without a route or with an unreadable stop raises
+        :class:`InputError`. False: that vehicle is returned with
+        :attr:`VehicleRoute.error` set and the others are still read (an
+        unreadable file still raises).
 
     Notes
     -----
@@ -541,49 +551,63 @@ def read_vehicle_routes(path, additional_files=()):
     out = []
     for veh in root.iter("vehicle"):
         vid = veh.get("id", "?")
-        rel = veh.find("route")
-        if rel is None:
-            rel = routes.get(veh.get("route", ""))
-        if rel is None:
-            raise InputError(f"{path}: vehicle {vid!r} has no route")
-        edges = tuple(rel.get("edges", "").split())
-        stops = []
-        for k, st in enumerate(list(rel.findall("stop")) + list(veh.findall("stop"))):
-            sid = st.get("id") or f"{vid}.stop{k}"
-            lane = st.get("lane")
-            edge = st.get("edge")
-            end = st.get("endPos")
-            charger = None
-            for tag in _PLACES:
-                if st.get(tag):
-                    el = places.get((tag, st.get(tag)))
-                    if el is None:
-                        raise InputError(f"{path}: stop {sid!r} of vehicle {vid!r}: {tag} "
-                                         f"{st.get(tag)!r} is not in the additional files")
-                    lane, end = el.get("lane"), el.get("endPos", end)
-                    charger = el if tag == "chargingStation" else None
-                    sid = st.get("id") or st.get(tag)
-            if lane is not None:
-                edge = lane[: lane.rfind("_")]
-            if edge is None:
-                raise InputError(f"{path}: stop {sid!r} of vehicle {vid!r} has no lane or edge")
+        try:
+            out.append(_read_vehicle(path, veh, vid, routes, places))
+        except InputError as exc:
+            if strict:
+                raise
+            params = {p_.get("key"): p_.get("value") for p_ in veh.findall("param")}
+            out.append(VehicleRoute(vid, (), (), veh.get("type", ""), params, error=str(exc)))
+    return out
+
+
+def _read_vehicle(path, veh, vid, routes, places):
+    rel = veh.find("route")
+    if rel is None:
+        rel = routes.get(veh.get("route", ""))
+    if rel is None:
+        raise InputError(f"{path}: vehicle {vid!r} has no route")
+    edges = tuple(rel.get("edges", "").split())
+    stops = []
+    for k, st in enumerate(list(rel.findall("stop")) + list(veh.findall("stop"))):
+        sid = st.get("id") or f"{vid}.stop{k}"
+        lane = st.get("lane")
+        edge = st.get("edge")
+        end = st.get("endPos")
+        charger = None
+        for tag in _PLACES:
+            if st.get(tag):
+                el = places.get((tag, st.get(tag)))
+                if el is None:
+                    raise InputError(f"{path}: stop {sid!r} of vehicle {vid!r}: {tag} "
+                                     f"{st.get(tag)!r} is not in the additional files")
+                lane, end = el.get("lane"), el.get("endPos", end)
+                charger = el if tag == "chargingStation" else None
+                sid = st.get("id") or st.get(tag)
+        if lane is not None:
+            edge = lane[: lane.rfind("_")]
+        if edge is None:
+            raise InputError(f"{path}: stop {sid!r} of vehicle {vid!r} has no lane or edge")
+        try:
             kw = {"service_time_s": float(st.get("duration", 0.0))}
             if charger is not None:  # SUMO charges with power x efficiency
                 kw["charger_power_w"] = (float(charger.get("power", 0.0))
                                          * float(charger.get("efficiency", 0.95)))
-            for par in st.findall("param"):
-                key = (par.get("key") or "").removeprefix(_PARAM_PREFIX)
-                if key in _STOP_FIELDS:
-                    try:
-                        kw[key] = float(par.get("value"))
-                    except (TypeError, ValueError):
-                        raise InputError(f"{path}: stop {sid!r} of vehicle {vid!r}: param "
-                                         f"{par.get('key')} is not a number") from None
-            try:
-                stops.append(RouteStop(edge, None if end is None else float(end), id=sid, **kw))
-            except ValueError:
-                raise InputError(f"{path}: stop {sid!r} of vehicle {vid!r}: endPos/duration "
-                                 "is not a number") from None
-        params = {p_.get("key"): p_.get("value") for p_ in veh.findall("param")}
-        out.append(VehicleRoute(vid, edges, tuple(stops), veh.get("type", ""), params))
-    return out
+        except ValueError:
+            raise InputError(f"{path}: stop {sid!r} of vehicle {vid!r}: duration or the "
+                             "chargingStation's power/efficiency is not a number") from None
+        for par in st.findall("param"):
+            key = (par.get("key") or "").removeprefix(_PARAM_PREFIX)
+            if key in _STOP_FIELDS:
+                try:
+                    kw[key] = float(par.get("value"))
+                except (TypeError, ValueError):
+                    raise InputError(f"{path}: stop {sid!r} of vehicle {vid!r}: param "
+                                     f"{par.get('key')} is not a number") from None
+        try:
+            stops.append(RouteStop(edge, None if end is None else float(end), id=sid, **kw))
+        except ValueError:
+            raise InputError(f"{path}: stop {sid!r} of vehicle {vid!r}: endPos/duration "
+                             "is not a number") from None
+    params = {p_.get("key"): p_.get("value") for p_ in veh.findall("param")}
+    return VehicleRoute(vid, edges, tuple(stops), veh.get("type", ""), params)

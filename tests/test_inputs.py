@@ -112,12 +112,12 @@ def test_every_preset_loads_and_every_value_has_a_source():
         data = tomllib.loads(preset_path(name).read_text())
         src = read_sources(preset_path(name))
 
-        def check(table, notes, where):
+        def check(table, notes, where, name=name):
             for key, value in table.items():
                 if key == "source":
                     continue
                 if isinstance(value, dict):
-                    check(value, notes.get(key, {}), f"{where}.{key}")
+                    check(value, notes.get(key, {}), f"{where}.{key}", name)
                 else:
                     assert isinstance(notes.get(key), str) and notes[key].strip(), \
                         f"{name}: [{where}] {key} has no source note"

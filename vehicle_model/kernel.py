@@ -59,7 +59,8 @@ P_ETA_N = 26           # number of points of the engine efficiency curve (Fig. 1
 P_ETA_X = 27           # start of the curve's P/P_max values
 ETA_MAX_POINTS = 32    # most points a curve may have
 P_ETA_Y = P_ETA_X + ETA_MAX_POINTS   # start of the curve's efficiencies
-N_PARAMS = P_ETA_Y + ETA_MAX_POINTS
+P_ETA_S = P_ETA_Y + ETA_MAX_POINTS   # slopes d eta / d(P/P_max) of the curve's segments
+N_PARAMS = P_ETA_S + ETA_MAX_POINTS
 
 # ------------------------------------------------------------------- summary
 SUMMARY_FIELDS = (
@@ -136,32 +137,22 @@ N_TRACE = len(TRACE_FIELDS)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _eta(p, pnorm):
-    """Fig. 1: linear interpolation of the curve's points, held constant outside (= np.interp)."""
+def _eta(p, pnorm, i):
+    """Fig. 1: linear interpolation of the curve's points, held constant outside (= np.interp).
+
+    ``i`` is the segment found last time (the engine power changes slowly):
+    returns ``(eta, segment)``; segment ``i`` spans points ``i-1 .. i``.
+    """
     n = int(p[P_ETA_N])
     if pnorm <= p[P_ETA_X]:
-        return p[P_ETA_Y]
-    for i in range(1, n):
-        x1 = p[P_ETA_X + i]
-        if pnorm <= x1:
-            x0 = p[P_ETA_X + i - 1]
-            f = (pnorm - x0) / (x1 - x0)
-            return p[P_ETA_Y + i - 1] * (1.0 - f) + p[P_ETA_Y + i] * f
-    return p[P_ETA_Y + n - 1]
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def _fuel_rate(p, p_ice):
-    """Fuel mass flow [kg/s] of the engine at power ``p_ice`` (Eq. 12 integrand).
-
-    A running engine burns at least the fuel of P_ice,min (Section 2.1:
-    "the ICE power cannot drop below the minimum value"); no fuel when the
-    engine does not propel (no engine brake, fuel cut-off).
-    """
-    if p_ice <= 0.0:
-        return 0.0
-    pe = p_ice if p_ice > p[P_ICE_PMIN] else p[P_ICE_PMIN]
-    return pe / (_eta(p, pe / p[P_ICE_PMAX]) * p[P_LHV])
+        return p[P_ETA_Y], 1
+    if pnorm >= p[P_ETA_X + n - 1]:
+        return p[P_ETA_Y + n - 1], n - 1
+    if not (p[P_ETA_X + i - 1] < pnorm <= p[P_ETA_X + i]):
+        i = 1
+        while pnorm > p[P_ETA_X + i]:
+            i += 1
+    return p[P_ETA_Y + i - 1] + (pnorm - p[P_ETA_X + i - 1]) * p[P_ETA_S + i - 1], i
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -239,6 +230,13 @@ def run_one(p, step, v_ref, sin_t, cos_t, dmass, enforce_soc, record, trace, out
     pw_ice = eta_ice * p[P_ICE_PMAX] if has_ice else 0.0
     ft_ice = p[P_ICE_FT] if has_ice else 0.0
     p_th = p[P_ICE_PTH]
+    inv2ds = 0.5 / ds
+    inv_eta_ice = 1.0 / eta_ice
+    inv_eta_el = 1.0 / eta_el
+    inv_pmax = 1.0 / p[P_ICE_PMAX]
+    inv_lhv = 1.0 / p[P_LHV]
+    p_ice_min = p[P_ICE_PMIN]
+    i_eta = 1
 
     acc_aero_j = 0.0
     acc_battery_empty_distance_m = 0.0
@@ -286,7 +284,7 @@ def run_one(p, step, v_ref, sin_t, cos_t, dmass, enforce_soc, record, trace, out
         A = m + caero * ds
         B = f_rg + caero * v0 * v0
         vt = v_ref[k + 1]
-        a_req = (vt * vt - v0 * v0) / (2.0 * ds)
+        a_req = (vt * vt - v0 * v0) * inv2ds
         f_req = A * a_req + B
         # SoC gating of the electric limits (Eq. 15)
         el_trac = has_el and (not enforce_soc or soc > soc_lo)
@@ -296,16 +294,22 @@ def run_one(p, step, v_ref, sin_t, cos_t, dmass, enforce_soc, record, trace, out
         u = vt
         f = f_req
         vbar_req = 0.5 * (v0 + vt)
-        fmax_req = _force_max(ft_ice, pw_ice, ft2, pw2, vbar_req) if vbar_req > 0 else ft_ice + ft2
-        if f_req > fmax_req:
+        # Eq. (6) check; one driveline (or none at the limit) needs no division
+        if pw2 == 0.0:
+            over = f_req > ft_ice or f_req * vbar_req > pw_ice
+        elif pw_ice == 0.0:
+            over = f_req > ft2 or f_req * vbar_req > pw2
+        else:
+            over = f_req > _force_max(ft_ice, pw_ice, ft2, pw2, vbar_req)
+        if over:
             # Eq. (5), second case: largest v1 with F(v1) <= F_max(vbar(v1)). Newton on the
             # convex h(u) = F(u) vbar - sum min(F_T vbar, P) from u = vt downwards.
             ok = True
             for _ in range(40):
                 vb = 0.5 * (v0 + u)
-                fu = A * (u * u - v0 * v0) / (2.0 * ds) + B
+                fu = A * (u * u - v0 * v0) * inv2ds + B
                 h = fu * vb
-                dh = A * u / ds * vb + 0.5 * fu
+                dh = 2.0 * A * u * inv2ds * vb + 0.5 * fu
                 if ft_ice * vb < pw_ice:
                     h -= ft_ice * vb
                     dh -= 0.5 * ft_ice
@@ -355,7 +359,7 @@ def run_one(p, step, v_ref, sin_t, cos_t, dmass, enforce_soc, record, trace, out
                 a = (f - B) / A
                 u2 = v0 * v0 + 2.0 * a * ds
                 u = np.sqrt(u2) if u2 > 0.0 else 0.0
-        a = (u * u - v0 * v0) / (2.0 * ds)
+        a = (u * u - v0 * v0) * inv2ds
         vbar = 0.5 * (v0 + u)
         dt = ds / vbar
         # ------------------------------------------------ split of F (Eq. 8, Section 2.3)
@@ -363,16 +367,18 @@ def run_one(p, step, v_ref, sin_t, cos_t, dmass, enforce_soc, record, trace, out
         f_ice = 0.0
         f_fric = 0.0
         fel_min = 0.0
-        if el_regen:
+        if el_regen and (f < 0.0 or hybrid or record):
             fel_min = -ft_el_regen
             if pw_el_min > fel_min * vbar:
                 fel_min = pw_el_min / vbar
         if f >= 0.0:
-            if has_el:
+            if hybrid:
                 fel_max = ft2
                 if pw2 < ft2 * vbar:
                     fel_max = pw2 / vbar
                 f_el = f if f < fel_max else fel_max     # all available electric power first
+            elif has_el:
+                f_el = f                                 # feasible by Eq. (6)
             f_ice = f - f_el
             if hybrid and f_ice > 0.0:
                 p_ice = f_ice * vbar / eta_ice
@@ -393,8 +399,12 @@ def run_one(p, step, v_ref, sin_t, cos_t, dmass, enforce_soc, record, trace, out
             f_el = f if f > fel_min else fel_min          # regeneration first
             f_fric = f - f_el
         # ------------------------------------------------------------ engine (Eqs. 10-12)
-        p_ice = f_ice * vbar / eta_ice if has_ice else 0.0
-        mdot = _fuel_rate(p, p_ice) if has_ice else 0.0
+        p_ice = f_ice * vbar * inv_eta_ice if has_ice else 0.0
+        mdot = 0.0
+        if has_ice and p_ice > 0.0:
+            pe = p_ice if p_ice > p_ice_min else p_ice_min
+            eta_e, i_eta = _eta(p, pe * inv_pmax, i_eta)
+            mdot = pe * inv_lhv / eta_e
         if hybrid and p_ice > 0.0 and p_ice < p_th * (1.0 - 1e-9):
             acc_ice_below_threshold_s += dt
         # ------------------------------------------------- electric chain (Eqs. 13-18, 28-32)
@@ -402,7 +412,7 @@ def run_one(p, step, v_ref, sin_t, cos_t, dmass, enforce_soc, record, trace, out
         pm = 0.0
         p_bat = 0.0
         if has_el:
-            pm = p_elw / eta_el if p_elw >= 0.0 else p_elw * eta_el         # Eq. (13)
+            pm = p_elw * inv_eta_el if p_elw >= 0.0 else p_elw * eta_el     # Eq. (13)
             x = pm + kappa * abs(pm)                                         # Eqs. (14), (31)
             p_bat = x + beta * x * x                                         # Eqs. (14), (28)
             acc_motor_loss_j += kappa * abs(pm) * dt
@@ -434,7 +444,7 @@ def run_one(p, step, v_ref, sin_t, cos_t, dmass, enforce_soc, record, trace, out
         else:
             soc_prev = soc
         if has_ice:
-            acc_transmission_loss_j += f_ice * vbar * (1.0 / eta_ice - 1.0) * dt
+            acc_transmission_loss_j += f_ice * ds * (inv_eta_ice - 1.0)
         # ---------------------------------------------------------- energy terms
         acc_aero_j += caero * ds * (v0 * v0 + a * ds)
         acc_rolling_j += m * GRAVITY * p[P_CRR] * cos_t[k] * ds
@@ -446,7 +456,8 @@ def run_one(p, step, v_ref, sin_t, cos_t, dmass, enforce_soc, record, trace, out
         else:
             acc_braking_j -= fw * ds
         acc_friction_brake_j -= f_fric * ds
-        acc_engine_energy_j += p_ice * dt
+        if has_ice:
+            acc_engine_energy_j += f_ice * ds * inv_eta_ice
         acc_fuel_energy_j += mdot * dt * p[P_LHV]
         sf = vt - u
         if sf > shortfall:

@@ -65,6 +65,7 @@ def pack_parameters(vehicle, soc_initial: float | None = None,
         p[K.P_ETA_N] = len(x)
         p[K.P_ETA_X:K.P_ETA_X + len(x)] = x
         p[K.P_ETA_Y:K.P_ETA_Y + len(y)] = y
+        p[K.P_ETA_S:K.P_ETA_S + len(x) - 1] = np.diff(y) / np.diff(x)
     drive = getattr(vehicle, "drive", None)
     if drive is not None:
         m, pk = drive.machine, drive.pack

@@ -15,70 +15,83 @@ Battery-electric truck (Section 2.2.1):
    enforced. Where the enforced leg needs more than the relaxed one (no
    regeneration at SoC_max), the charging time is raised by the shortfall
    (at most up to the full-battery time) and the leg is simulated again;
-4. a leg that still reaches ``SoC_min`` makes the mission infeasible: the
-   result names that leg and the distance.
+4. a leg that still reaches ``SoC_min`` (or where the truck stalls) makes
+   the mission infeasible: the result names that leg and the distance.
 
-Plug-in hybrid: Eq. (21), ``t_ch = min(max(t_lu, t_s), (SoC_max - SoC_arr) C / P_ch)``.
-Conventional truck: no charging. A charger stronger than what the packs
-accept (``n_pack P_pack,charge``) charges at the packs' limit.
+Plug-in hybrid: Eq. (21), ``t_ch = min(max(t_lu, t_s), (SoC_max - SoC_arr) C / P_ch)``;
+reaching SoC_min is normal for it (charge sustaining). Conventional truck: no
+charging. A charger stronger than what the packs accept (``n_pack
+P_pack,charge``) charges at the packs' limit. Battery wear of the mission is
+Eq. (33) with the driving throughput and the charged energy.
 
-Battery wear of the mission is Eq. (33) with the driving throughput and the
-charged energy.
+:func:`simulate_mission_many` evaluates N configurations of one powertrain
+kind in one compiled call per leg (:func:`vehicle_model.simulate.simulate_many`'s
+kernel); :func:`simulate_mission` is its one-vehicle case and adds the trace.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
+import numpy as np
 import pandas as pd
 
+from vehicle_model import kernel as K
 from vehicle_model.cycle import OperatingCycle
 from vehicle_model.errors import InputError
 from vehicle_model.params import HybridTruck
-from vehicle_model.simulate import SimulationResult, simulate
+from vehicle_model.simulate import _summary, pack_parameters, run_batch_raw, simulate
 
-__all__ = ["MissionResult", "simulate_mission", "charging_time_s", "mission_nodes_frame"]
+__all__ = ["MissionResult", "simulate_mission", "simulate_mission_many", "charging_time_s",
+           "mission_nodes_frame"]
 
-#: additive summary fields of legs
-_ADD = ("distance_m", "time_on_road_s", "fuel_kg", "fuel_l", "co2_kg", "electric_energy_kwh",
-        "regenerated_energy_kwh", "battery_throughput_kwh", "ice_charging_kwh",
-        "ice_below_threshold_s")
+#: summary fields of the kernel that add up over legs
+_ADDITIVE = [K.S_TIME_ON_ROAD_S, K.S_DISTANCE_DRIVEN_M, K.S_FUEL_KG, K.S_FUEL_ENERGY_J,
+             K.S_ENGINE_ENERGY_J, K.S_TRACTION_J, K.S_BRAKING_J, K.S_AERO_J, K.S_ROLLING_J,
+             K.S_POTENTIAL_J, K.S_KINETIC_J, K.S_FRICTION_BRAKE_J, K.S_BATTERY_ENERGY_J,
+             K.S_BATTERY_OUT_J, K.S_BATTERY_IN_J, K.S_REGENERATED_J, K.S_ICE_CHARGING_J,
+             K.S_MOTOR_LOSS_J, K.S_BATTERY_LOSS_J, K.S_TRANSMISSION_LOSS_J, K.S_BATTERY_THROUGHPUT_J,
+             K.S_ICE_BELOW_THRESHOLD_S, K.S_ELECTRIC_WHEEL_J]
 #: iterations of step 3 (module docstring)
 _MAX_REPLAN = 4
-#: SoC margin kept above SoC_min when the charging time is raised in step 3 [-]
-_SOC_MARGIN = 1e-9
+#: SoC margin added when the charging time is raised in step 3 [-]
+_SOC_MARGIN = 1e-6
 
 
 def charging_time_s(soc_arrival, delta_soc_next, soc_min, soc_max, capacity_j, charger_power_w,
-                    loading_time_s=0.0, service_time_s=0.0, plug_in_hybrid=False) -> float:
+                    loading_time_s=0.0, service_time_s=0.0, plug_in_hybrid=False):
     """Charging time at a node, Eq. (26) (battery-electric) or Eq. (21) (plug-in hybrid) [s].
+
+    Vectorised over numpy arrays.
 
     Parameters
     ----------
-    soc_arrival : float
+    soc_arrival : float or array
         ``SoC(s_i^-)`` [-].
-    delta_soc_next : float
+    delta_soc_next : float or array
         ``Delta SoC(s_{i+1}^-) = SoC(s_{i+1}^-) - SoC(s_i)`` of the next leg with
         the SoC window relaxed [-] (negative when the leg consumes energy).
-    soc_min, soc_max : float
+    soc_min, soc_max : float or array
         SoC window [-].
-    capacity_j : float
+    capacity_j : float or array
         ``n_pack C_pack`` [J].
-    charger_power_w : float
+    charger_power_w : float or array
         ``P_ch,i`` [W]; 0 means no charger (``t_ch = 0``).
     loading_time_s, service_time_s : float
         ``t_lu,i`` and ``t_s,i`` [s].
-    plug_in_hybrid : bool
+    plug_in_hybrid : bool or array
         Use Eq. (21) instead of Eq. (26).
     """
-    if charger_power_w <= 0:
-        return 0.0
-    t_full = max(0.0, (soc_max - soc_arrival) * capacity_j / charger_power_w)
+    p = np.asarray(charger_power_w, dtype=float)
+    safe = np.where(p > 0, p, 1.0)
+    t_full = np.maximum(0.0, (np.asarray(soc_max) - soc_arrival) * capacity_j / safe)
     t_dwell = max(loading_time_s, service_time_s)
-    if plug_in_hybrid:
-        return min(t_dwell, t_full)                                              # Eq. (21)
-    t_need = (soc_min - delta_soc_next - soc_arrival) * capacity_j / charger_power_w
-    return min(max(t_dwell, t_need), t_full)                                     # Eq. (26)
+    t_need = (np.asarray(soc_min) - delta_soc_next - soc_arrival) * capacity_j / safe
+    t_bev = np.minimum(np.maximum(t_dwell, t_need), t_full)                      # Eq. (26)
+    t_phev = np.minimum(t_dwell, t_full)                                          # Eq. (21)
+    t = np.where(plug_in_hybrid, t_phev, t_bev)
+    t = np.where(p > 0, t, 0.0)
+    return float(t) if t.ndim == 0 else t
 
 
 @dataclass
@@ -107,202 +120,280 @@ class MissionResult:
         return self.summary["nodes"]
 
 
+@dataclass
+class _Plan:
+    """What the batched mission computed, per leg and configuration."""
+
+    bounds: list
+    raw: list            # per leg (N, N_SUMMARY)
+    soc_dep: list        # per leg (N,) SoC at departure of the leg
+    rows: list           # per node visited: dict of arrays (N,)
+    active: list         # per leg (N,) bool: the truck drove the leg (no stall before)
+    payload0: np.ndarray
+
+
 def _leg_bounds(cycle: OperatingCycle):
     idx = sorted({0, cycle.n_points - 1, *[int(i) for i in cycle.node_index()]})
     return [(idx[j], idx[j + 1]) for j in range(len(idx) - 1)]
 
 
-def _with_payload(vehicle, payload_kg, where):
-    if payload_kg < -1e-6:
-        raise InputError(f"{where}: unloading makes the freight of {vehicle.name} negative "
-                         f"({payload_kg:.0f} kg); check the stops' mass_delta_kg")
-    return replace(vehicle, chassis=replace(vehicle.chassis, payload_kg=max(payload_kg, 0.0)))
+def _plan(vehicles, cycle, soc_initial):
+    """Steps 1-4 of the module docstring for N configurations of one kind."""
+    where = cycle.source or cycle.name
+    v0 = vehicles[0]
+    n = len(vehicles)
+    electric = getattr(v0, "drive", None) is not None
+    plug_in = isinstance(v0, HybridTruck)
+    socs = soc_initial if isinstance(soc_initial, (list, tuple, np.ndarray)) else [soc_initial] * n
+    params = np.stack([pack_parameters(v, s, 0.0) for v, s in zip(vehicles, socs, strict=True)])
+    mass0 = params[:, K.P_MASS0].copy()
+    payload0 = np.array([v.chassis.payload_kg for v in vehicles])
+    cap = params[:, K.P_CAP]
+    soc_lo, soc_hi = params[:, K.P_SOC_MIN], params[:, K.P_SOC_MAX]
+    accept = params[:, K.P_BAT_PCH]
+    step = cycle.step_m
+    nodes_at = {int(k): nd for k, nd in zip(cycle.node_index(), cycle.nodes, strict=True)}
+    bounds = _leg_bounds(cycle)
+    legs = [cycle.slice(i0 * step, i1 * step, name=f"{cycle.name}/leg{j}")
+            for j, (i0, i1) in enumerate(bounds)]
+    # mass per leg (Eq. 4); freight can never become negative
+    delta = 0.0
+    leg_mass = []
+    for j, (i0, _) in enumerate(bounds):
+        if i0 in nodes_at:
+            delta += nodes_at[i0].mass_delta_kg
+            _check_payload(vehicles, payload0 + delta, where, nodes_at[i0].id or f"node {j}")
+        leg_mass.append(mass0 + delta)
+    last = bounds[-1][1]
+    if last in nodes_at:
+        _check_payload(vehicles, payload0 + delta + nodes_at[last].mass_delta_kg, where,
+                       nodes_at[last].id or "last node")
+
+    def leg_params(j, soc0):
+        pj = params.copy()
+        pj[:, K.P_MASS0] = leg_mass[j]
+        pj[:, K.P_SOC0] = soc0
+        pj[:, K.P_V0] = 0.0 if bounds[j][0] in nodes_at else cycle.speed_ref_mps[0]
+        return pj
+
+    # step 1: relaxed Delta SoC of every leg
+    dsoc = []
+    for j in range(len(bounds)):
+        if electric:
+            r = run_batch_raw(leg_params(j, 0.5), legs[j], enforce_soc_limits=False)
+            dsoc.append(r[:, K.S_SOC_FINAL] - 0.5)
+        else:
+            dsoc.append(np.zeros(n))
+    soc = params[:, K.P_SOC0].copy()
+    alive = np.ones(n, dtype=bool)
+    plan = _Plan(bounds=bounds, raw=[], soc_dep=[], rows=[], active=[], payload0=payload0)
+    t_clock = np.zeros(n)
+
+    def visit(k, soc_arr, dsoc_next):
+        node = nodes_at[k]
+        p_ch = np.minimum(node.charger_power_w, accept) if electric else np.zeros(n)
+        t_ch = charging_time_s(soc_arr, dsoc_next, soc_lo, soc_hi, cap, p_ch, node.loading_time_s,
+                               node.service_time_s, plug_in) if electric else np.zeros(n)
+        return node, np.asarray(p_ch, dtype=float), np.asarray(t_ch, dtype=float)
+
+    for j, (i0, _) in enumerate(bounds):
+        row = None
+        soc_dep = soc.copy()
+        if i0 in nodes_at:
+            node, p_ch, t_ch = visit(i0, soc, dsoc[j])
+            if electric:
+                soc_dep = np.where(p_ch > 0, np.minimum(soc + t_ch * p_ch / cap, soc_hi), soc)  # Eq. (20)
+            row = {"node": node, "k": i0, "soc_arrival": soc.copy(), "p_ch": p_ch, "t_ch": t_ch}
+        raw = run_batch_raw(leg_params(j, soc_dep), legs[j], enforce_soc_limits=True)
+        if electric and not plug_in and row is not None:
+            # step 3: charge for what the enforced leg needs beyond the plan
+            for _ in range(_MAX_REPLAN):
+                empty = ~np.isnan(raw[:, K.S_BATTERY_EMPTY_DISTANCE_M])
+                room = (row["p_ch"] > 0) & (soc_dep < soc_hi - 1e-12)
+                redo = empty & room
+                if not redo.any():
+                    break
+                need = np.maximum(soc_lo - raw[:, K.S_SOC_MIN], 0.0) + np.maximum(
+                    soc_lo - (soc_dep + dsoc[j]), 0.0) + _SOC_MARGIN
+                t_full = np.maximum(0.0, (soc_hi - row["soc_arrival"]) * cap / np.where(
+                    row["p_ch"] > 0, row["p_ch"], 1.0))
+                t_new = np.minimum(row["t_ch"] + need * cap / np.where(row["p_ch"] > 0, row["p_ch"],
+                                                                       1.0), t_full)
+                row["t_ch"] = np.where(redo, t_new, row["t_ch"])
+                soc_dep = np.where(redo, np.minimum(row["soc_arrival"] + row["t_ch"] * row["p_ch"] / cap,
+                                                    soc_hi), soc_dep)
+                idx = np.nonzero(redo)[0]
+                raw[idx] = run_batch_raw(leg_params(j, soc_dep)[idx], legs[j], enforce_soc_limits=True)
+        if row is not None:
+            dwell = np.maximum(max(row["node"].loading_time_s, row["node"].service_time_s), row["t_ch"])
+            row.update(soc_departure=soc_dep.copy(), dwell=dwell, arrival=t_clock.copy(),
+                       alive=alive.copy(), mass=leg_mass[j].copy())
+            plan.rows.append(row)
+            t_clock = t_clock + np.where(alive, dwell, 0.0)
+        plan.raw.append(raw)
+        plan.soc_dep.append(soc_dep)
+        plan.active.append(alive.copy())
+        t_clock = t_clock + np.where(alive, raw[:, K.S_TIME_ON_ROAD_S], 0.0)
+        soc = np.where(alive, raw[:, K.S_SOC_FINAL], soc)
+        alive = alive & (raw[:, K.S_STALLED] < 0.5)
+    if last in nodes_at:
+        node, p_ch, t_ch = visit(last, soc, np.zeros(n))
+        soc_dep = np.where(p_ch > 0, np.minimum(soc + t_ch * p_ch / cap, soc_hi), soc) if electric else soc
+        dwell = np.maximum(max(node.loading_time_s, node.service_time_s), t_ch)
+        plan.rows.append({"node": node, "k": last, "soc_arrival": soc.copy(), "p_ch": p_ch, "t_ch": t_ch,
+                          "soc_departure": soc_dep, "dwell": dwell, "arrival": t_clock.copy(),
+                          "alive": alive.copy(), "mass": leg_mass[-1] + node.mass_delta_kg})
+    return plan
+
+
+def _check_types(vehicles, cycle):
+    if not isinstance(cycle, OperatingCycle):
+        raise InputError(f"not an OperatingCycle: {type(cycle).__name__}")
+    for v in vehicles:
+        if not hasattr(v, "chassis") or not hasattr(v, "mass_kg"):
+            raise InputError(f"not a vehicle: {type(v).__name__}")
+
+
+def _check_payload(vehicles, payload, where, node_id):
+    bad = np.nonzero(payload < -1e-6)[0]
+    if bad.size:
+        i = int(bad[0])
+        raise InputError(f"{where}: node {node_id}: unloading makes the freight of {vehicles[i].name} "
+                         f"negative ({payload[i]:.0f} kg); check the stops' mass_delta_kg")
+
+
+def _summaries(vehicles, cycle, plan, soc_initial):
+    n = len(vehicles)
+    electric = getattr(vehicles[0], "drive", None) is not None
+    plug_in = isinstance(vehicles[0], HybridTruck)
+    step = cycle.step_m
+    agg = np.zeros((n, K.N_SUMMARY))
+    agg[:, K.S_SOC_MIN] = np.inf
+    agg[:, K.S_STALL_DISTANCE_M] = np.nan
+    agg[:, K.S_BATTERY_EMPTY_DISTANCE_M] = np.nan
+    infeasible_leg = np.full(n, -1)
+    infeasible_at = np.full(n, np.nan)
+    for j, (raw, act) in enumerate(zip(plan.raw, plan.active, strict=True)):
+        s0 = plan.bounds[j][0] * step
+        a = act[:, None]
+        agg[:, _ADDITIVE] += np.where(a, raw[:, _ADDITIVE], 0.0)
+        agg[:, K.S_SOC_MIN] = np.where(act, np.minimum(agg[:, K.S_SOC_MIN], raw[:, K.S_SOC_MIN]),
+                                       agg[:, K.S_SOC_MIN])
+        agg[:, K.S_SOC_FINAL] = np.where(act, raw[:, K.S_SOC_FINAL], agg[:, K.S_SOC_FINAL])
+        agg[:, K.S_MAX_SPEED_SHORTFALL_MPS] = np.where(
+            act, np.maximum(agg[:, K.S_MAX_SPEED_SHORTFALL_MPS], raw[:, K.S_MAX_SPEED_SHORTFALL_MPS]),
+            agg[:, K.S_MAX_SPEED_SHORTFALL_MPS])
+        stall = act & (raw[:, K.S_STALLED] > 0.5)
+        agg[stall, K.S_STALLED] = 1.0
+        agg[stall, K.S_STALL_DISTANCE_M] = s0 + raw[stall, K.S_STALL_DISTANCE_M]
+        emp = act & ~np.isnan(raw[:, K.S_BATTERY_EMPTY_DISTANCE_M]) & np.isnan(
+            agg[:, K.S_BATTERY_EMPTY_DISTANCE_M])
+        agg[emp, K.S_BATTERY_EMPTY_DISTANCE_M] = s0 + raw[emp, K.S_BATTERY_EMPTY_DISTANCE_M]
+        bad = act & (infeasible_leg < 0) & (stall | (emp if (electric and not plug_in) else False))
+        infeasible_leg[bad] = j
+        infeasible_at[bad] = np.where(stall[bad], s0 + raw[bad, K.S_STALL_DISTANCE_M],
+                                      s0 + raw[bad, K.S_BATTERY_EMPTY_DISTANCE_M])
+    socs = soc_initial if isinstance(soc_initial, (list, tuple, np.ndarray)) else [soc_initial] * n
+    out = []
+    for i, v in enumerate(vehicles):
+        s = _summary(v, cycle, agg[i], socs[i])
+        nodes = []
+        dwell = charge_t = charged = 0.0
+        for r in plan.rows:
+            if not r["alive"][i]:
+                continue
+            nd = r["node"]
+            e_row = {
+                "id": nd.id, "distance_m": r["k"] * step, "arrival_time_s": float(r["arrival"][i]),
+                "soc_arrival": float(r["soc_arrival"][i]) if electric else None,
+                "charger_power_kw": float(r["p_ch"][i]) / 1e3, "charging_time_s": float(r["t_ch"][i]),
+                "dwell_time_s": float(r["dwell"][i]),
+                "departure_time_s": float(r["arrival"][i] + r["dwell"][i]),
+                "soc_departure": float(r["soc_departure"][i]) if electric else None,
+                "mass_delta_kg": nd.mass_delta_kg, "mass_kg": float(r["mass"][i]),
+            }
+            nodes.append(e_row)
+            dwell += e_row["dwell_time_s"]
+            charge_t += e_row["charging_time_s"]
+            charged += e_row["charging_time_s"] * float(r["p_ch"][i])
+        s.update({
+            "trip_time_s": s["time_on_road_s"] + dwell,                              # Eq. (27)
+            "dwell_time_s": dwell,
+            "charging_time_s": charge_t,
+            "feasible": bool(infeasible_leg[i] < 0),
+            "infeasible_leg": None if infeasible_leg[i] < 0 else int(infeasible_leg[i]),
+            "infeasible_distance_m": None if infeasible_leg[i] < 0 else float(infeasible_at[i]),
+            "n_nodes": len(nodes),
+        })
+        if electric:
+            cap = v.drive.energy_capacity_j
+            s["charged_energy_kwh"] = charged / 3.6e6
+            s["soh_loss"] = float(agg[i, K.S_BATTERY_THROUGHPUT_J] + charged) / (
+                2.0 * v.drive.pack.cycle_life * cap)                                   # Eq. (33)
+        s["nodes"] = nodes
+        out.append(s)
+    return out
+
+
+def simulate_mission_many(vehicles, cycle: OperatingCycle, *, soc_initial=None) -> list[dict]:
+    """Missions of N configurations of one powertrain kind, one compiled call per leg.
+
+    Parameters
+    ----------
+    vehicles : sequence of vehicles of one type
+    cycle : OperatingCycle with nodes
+    soc_initial : float or sequence, optional
+        SoC at departure per vehicle (default each pack's ``soc_max``).
+
+    Returns
+    -------
+    list of dict
+        One summary per vehicle, as ``simulate_mission(...).summary``.
+    """
+    vehicles = list(vehicles)
+    if not vehicles:
+        raise InputError("simulate_mission_many: no vehicles given")
+    if len({type(v) for v in vehicles}) != 1:
+        raise InputError("simulate_mission_many: all vehicles must be of one powertrain kind")
+    _check_types(vehicles, cycle)
+    plan = _plan(vehicles, cycle, soc_initial)
+    return _summaries(vehicles, cycle, plan, soc_initial)
 
 
 def simulate_mission(vehicle, cycle: OperatingCycle, *, soc_initial: float | None = None,
                      trace: bool = True) -> MissionResult:
-    """Simulate a truck on a multi-node mission (see module docstring).
+    """Simulate one truck on a multi-node mission (see module docstring).
 
-    Parameters
-    ----------
-    vehicle : ConventionalTruck | BatteryElectricTruck | HybridTruck
-    cycle : OperatingCycle
-        The route with its nodes (stops).
-    soc_initial : float, optional
-        SoC at departure [-]; default the pack's ``soc_max``.
-    trace : bool
-        Build the mission trace.
+    The one-vehicle case of :func:`simulate_mission_many`; with ``trace`` the
+    legs are simulated again from their planned departure SoC to record the
+    trace (same kernel, same numbers).
     """
-    where = cycle.source or cycle.name
-    drive = getattr(vehicle, "drive", None)
-    electric = drive is not None
-    cap = drive.energy_capacity_j if electric else 1.0
-    soc_lo = drive.pack.soc_min if electric else 0.0
-    soc_hi = drive.pack.soc_max if electric else 1.0
-    accept_w = drive.pack_count * drive.pack.power_charge_max_w if electric else 0.0
-    soc = (drive.pack.soc_max if soc_initial is None else float(soc_initial)) if electric else None
-    if electric and not 0.0 <= soc <= 1.0:
-        raise InputError(f"soc_initial must be within [0, 1], got {soc}")
-    soc0 = soc
-    step = cycle.step_m
-    nodes_at = {int(k): n for k, n in zip(cycle.node_index(), cycle.nodes, strict=True)}
-    bounds = _leg_bounds(cycle)
-    # per-leg vehicles with their payload (Eq. 4); the relaxed legs (step 1)
-    payload = vehicle.chassis.payload_kg
-    leg_vehicles, leg_cycles, relaxed = [], [], []
-    for j, (i0, i1) in enumerate(bounds):
-        if i0 in nodes_at:
-            payload += nodes_at[i0].mass_delta_kg
-        leg_vehicles.append(_with_payload(vehicle, payload, f"{where}: node "
-                                          f"{nodes_at[i0].id if i0 in nodes_at else j}"))
-        leg_cycles.append(cycle.slice(i0 * step, i1 * step, name=f"{cycle.name}/leg{j}"))
-        if electric:
-            r = simulate(leg_vehicles[j], leg_cycles[j], soc_initial=0.5, enforce_soc_limits=False,
-                         speed_initial_mps=0.0 if i0 in nodes_at else None, trace=False)
-            relaxed.append(r.summary["soc_final"] - 0.5)
-    if bounds and bounds[-1][1] in nodes_at:
-        payload += nodes_at[bounds[-1][1]].mass_delta_kg
-        _with_payload(vehicle, payload, f"{where}: node {nodes_at[bounds[-1][1]].id}")
+    if soc_initial is not None and not 0.0 <= float(soc_initial) <= 1.0:
+        raise InputError(f"soc_initial must be within [0, 1], got {soc_initial}")
+    _check_types([vehicle], cycle)
+    plan = _plan([vehicle], cycle, soc_initial)
+    summary = _summaries([vehicle], cycle, plan, soc_initial)[0]
+    legs = []
+    frame = None
+    if trace:
+        step = cycle.step_m
+        from dataclasses import replace
 
-    legs: list[SimulationResult] = []
-    node_rows: list[dict] = []
-    t = 0.0
-    charged_j = 0.0
-    charge_time = 0.0
-    dwell_total = 0.0
-    infeasible_leg = None
-    infeasible_at = None
-    plug_in = isinstance(vehicle, HybridTruck)
-
-    def visit(k, soc_arr, dsoc_next, extra_s=0.0):
-        node = nodes_at[k]
-        p_ch = min(node.charger_power_w, accept_w) if electric else 0.0
-        t_ch = 0.0
-        if electric and p_ch > 0:
-            t_ch = charging_time_s(soc_arr, dsoc_next, soc_lo, soc_hi, cap, p_ch,
-                                   node.loading_time_s, node.service_time_s, plug_in)
-            t_full = max(0.0, (soc_hi - soc_arr) * cap / p_ch)
-            t_ch = min(max(t_ch + extra_s, 0.0), t_full)
-        return node, p_ch, t_ch
-
-    for j, (i0, _i1) in enumerate(bounds):
-        row = None
-        extra = 0.0
-        for _ in range(_MAX_REPLAN):
-            soc_dep = soc
+        delta = 0.0
+        nodes_at = {int(k): nd for k, nd in zip(cycle.node_index(), cycle.nodes, strict=True)}
+        for j, (i0, i1) in enumerate(plan.bounds):
+            if not plan.active[j][0]:
+                break
             if i0 in nodes_at:
-                node, p_ch, t_ch = visit(i0, soc, relaxed[j] if electric else 0.0, extra)
-                if electric and p_ch > 0:
-                    soc_dep = min(soc + t_ch * p_ch / cap, soc_hi)                   # Eq. (20)
-                dwell = max(node.loading_time_s, node.service_time_s, t_ch)         # Eq. (27)
-                row = {"id": node.id, "distance_m": i0 * step, "arrival_time_s": t,
-                       "soc_arrival": soc, "charger_power_kw": p_ch / 1e3,
-                       "charging_time_s": t_ch, "dwell_time_s": dwell,
-                       "departure_time_s": t + dwell, "soc_departure": soc_dep,
-                       "mass_delta_kg": node.mass_delta_kg, "mass_kg": leg_vehicles[j].mass_kg}
-            res = simulate(leg_vehicles[j], leg_cycles[j], soc_initial=soc_dep,
-                           speed_initial_mps=0.0 if i0 in nodes_at else None, trace=trace)
-            s = res.summary
-            if not electric or plug_in or s["battery_empty_distance_m"] is None or row is None:
-                break
-            # step 3: the enforced leg needs more than planned -> charge for the shortfall
-            shortfall = soc_lo + _SOC_MARGIN - (soc_dep + relaxed[j])
-            need = max(shortfall, 0.0) + (soc_lo - s["soc_min"]) + 1e-6
-            if row["charger_power_kw"] <= 0 or row["soc_departure"] >= soc_hi - 1e-12:
-                break
-            extra += need * cap / (row["charger_power_kw"] * 1e3)
-        if row is not None:
-            node_rows.append(row)
-            t += row["dwell_time_s"]
-            dwell_total += row["dwell_time_s"]
-            charge_time += row["charging_time_s"]
-            charged_j += row["charging_time_s"] * row["charger_power_kw"] * 1e3
-        legs.append(res)
-        s = res.summary
-        t += s["time_on_road_s"]
-        if electric:
-            soc = s["soc_final"]
-        if infeasible_leg is None and (s["stalled"] or (electric and s["battery_empty_distance_m"]
-                                                        is not None and not plug_in)):
-            infeasible_leg = j
-            local = s["battery_empty_distance_m"] if s["battery_empty_distance_m"] is not None \
-                else s["stall_distance_m"]
-            infeasible_at = i0 * step + local
-        if s["stalled"]:
-            break
-    # the final node (destination)
-    last = bounds[-1][1]
-    if last in nodes_at and len(legs) == len(bounds):
-        node, p_ch, t_ch = visit(last, soc, 0.0)
-        soc_dep = min(soc + t_ch * p_ch / cap, soc_hi) if electric and p_ch > 0 else soc
-        dwell = max(node.loading_time_s, node.service_time_s, t_ch)
-        node_rows.append({"id": node.id, "distance_m": last * step, "arrival_time_s": t,
-                          "soc_arrival": soc, "charger_power_kw": p_ch / 1e3,
-                          "charging_time_s": t_ch, "dwell_time_s": dwell,
-                          "departure_time_s": t + dwell, "soc_departure": soc_dep,
-                          "mass_delta_kg": node.mass_delta_kg,
-                          "mass_kg": leg_vehicles[-1].mass_kg + node.mass_delta_kg})
-        t += dwell
-        dwell_total += dwell
-        charge_time += t_ch
-        charged_j += t_ch * p_ch
-
-    summary = _aggregate(vehicle, cycle, legs, soc0)
-    summary.update({
-        "trip_time_s": summary["time_on_road_s"] + dwell_total,                       # Eq. (27)
-        "dwell_time_s": dwell_total,
-        "charging_time_s": charge_time,
-        "feasible": infeasible_leg is None,
-        "infeasible_leg": infeasible_leg,
-        "infeasible_distance_m": infeasible_at,
-        "n_nodes": len(node_rows),
-    })
-    if electric:
-        summary["charged_energy_kwh"] = charged_j / 3.6e6
-        summary["soh_loss"] = ((summary["battery_throughput_kwh"] * 3.6e6 + charged_j)
-                               / (2.0 * drive.pack.cycle_life * cap))                  # Eq. (33)
-    summary["nodes"] = node_rows
-    frame = _join_traces(legs, bounds, step, node_rows) if trace else None
+                delta += nodes_at[i0].mass_delta_kg
+            vj = replace(vehicle, chassis=replace(vehicle.chassis,
+                                                  payload_kg=max(plan.payload0[0] + delta, 0.0)))
+            leg = cycle.slice(i0 * step, i1 * step, name=f"{cycle.name}/leg{j}")
+            soc0 = float(plan.soc_dep[j][0]) if getattr(vehicle, "drive", None) is not None else None
+            legs.append(simulate(vj, leg, soc_initial=soc0,
+                                 speed_initial_mps=0.0 if i0 in nodes_at else None, trace=True))
+        frame = _join_traces(legs, plan.bounds, step, summary["nodes"])
     return MissionResult(trace=frame, summary=summary, legs=legs)
-
-
-def _aggregate(vehicle, cycle, legs, soc0) -> dict:
-    s0 = legs[0].summary
-    out = {k: v for k, v in s0.items() if not isinstance(v, dict)}
-    out["cycle"] = cycle.name
-    out["route_length_m"] = cycle.length_m
-    for k in _ADD:
-        if k in s0:
-            out[k] = float(sum(leg.summary.get(k, 0.0) for leg in legs))
-    out["energy_breakdown_j"] = {k: float(sum(leg.summary["energy_breakdown_j"][k] for leg in legs))
-                                 for k in s0["energy_breakdown_j"]}
-    km = out["distance_m"] / 1000.0
-    out["mean_speed_kmh"] = 3.6 * out["distance_m"] / out["time_on_road_s"] if out["time_on_road_s"] else 0
-    out["max_speed_shortfall_mps"] = max(leg.summary["max_speed_shortfall_mps"] for leg in legs)
-    out["stalled"] = any(leg.summary["stalled"] for leg in legs)
-    out["stall_distance_m"] = None
-    offset = 0.0
-    for leg in legs:
-        if leg.summary["stalled"]:
-            out["stall_distance_m"] = offset + leg.summary["stall_distance_m"]
-            break
-        offset += leg.summary["route_length_m"]
-    out["mass_initial_kg"] = vehicle.mass_kg
-    if getattr(vehicle, "engine", None) is not None:
-        out["fuel_l_per_100km"] = out["fuel_l"] / km * 100 if km > 0 else 0.0
-    if getattr(vehicle, "drive", None) is not None:
-        out["electric_energy_kwh_per_km"] = out["electric_energy_kwh"] / km if km > 0 else 0.0
-        out["soc_initial"] = soc0
-        out["soc_final"] = legs[-1].summary["soc_final"]
-        out["soc_min"] = min(leg.summary["soc_min"] for leg in legs)
-        out["battery_empty_distance_m"] = None
-        offset = 0.0
-        for leg in legs:
-            if leg.summary["battery_empty_distance_m"] is not None:
-                out["battery_empty_distance_m"] = offset + leg.summary["battery_empty_distance_m"]
-                break
-            offset += leg.summary["route_length_m"]
-    return out
 
 
 def _join_traces(legs, bounds, step, node_rows):
@@ -320,8 +411,7 @@ def _join_traces(legs, bounds, step, node_rows):
             t_off = float(tr["time_s"].iloc[-1])
             tr = tr.iloc[:-1]          # the next leg starts at this point
         frames.append(tr)
-    out = pd.concat(frames)
-    return out
+    return pd.concat(frames)
 
 
 def mission_nodes_frame(result: MissionResult, truck: str | None = None) -> pd.DataFrame:

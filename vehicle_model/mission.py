@@ -291,8 +291,9 @@ def _summaries(vehicles, cycle, plan, soc_initial):
         agg[emp, K.S_BATTERY_EMPTY_DISTANCE_M] = s0 + raw[emp, K.S_BATTERY_EMPTY_DISTANCE_M]
         bad = act & (infeasible_leg < 0) & (stall | (emp if (electric and not plug_in) else False))
         infeasible_leg[bad] = j
-        infeasible_at[bad] = np.where(stall[bad], s0 + raw[bad, K.S_STALL_DISTANCE_M],
-                                      s0 + raw[bad, K.S_BATTERY_EMPTY_DISTANCE_M])
+        # the distance where SoC_min is reached, else where the truck stalled
+        empty_at = raw[bad, K.S_BATTERY_EMPTY_DISTANCE_M]
+        infeasible_at[bad] = s0 + np.where(np.isnan(empty_at), raw[bad, K.S_STALL_DISTANCE_M], empty_at)
     socs = soc_initial if isinstance(soc_initial, (list, tuple, np.ndarray)) else [soc_initial] * n
     out = []
     for i, v in enumerate(vehicles):

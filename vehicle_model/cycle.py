@@ -197,8 +197,9 @@ class OperatingCycle:
             a = getattr(self, name)
             opt[name] = None if a is None else a[sl]
         s0 = self.distance_m[i0]
-        nodes = tuple(replace(n, distance_m=n.distance_m - s0) for n in self.nodes
-                      if s0 < n.distance_m < self.distance_m[i1] - 1e-9)
+        # nodes by their grid point (as node_index), strictly inside the slice
+        nodes = tuple(replace(n, distance_m=(k - i0) * self.step_m)
+                      for k, n in zip(self.node_index(), self.nodes, strict=True) if i0 < k < i1)
         return OperatingCycle(
             distance_m=self.distance_m[sl] - s0, speed_ref_mps=self.speed_ref_mps[sl],
             grade=self.grade[sl], elevation_m=self.elevation_m[sl],

@@ -401,15 +401,20 @@ def _join_traces(legs, bounds, step, node_rows):
     frames = []
     dwell_by_dist = {round(r["distance_m"], 6): r["dwell_time_s"] for r in node_rows}
     t_off = 0.0
+    fuel_off = 0.0
     for j, (leg, (i0, _)) in enumerate(zip(legs, bounds, strict=False)):
         tr = leg.trace.copy()
         s0 = i0 * step
         t_off += dwell_by_dist.get(round(s0, 6), 0.0)
         tr.index = pd.Index(tr.index.to_numpy() + s0, name="distance_m")
         tr["time_s"] = tr["time_s"] + t_off
+        if "fuel_kg" in tr:
+            tr["fuel_kg"] = tr["fuel_kg"] + fuel_off
         tr.insert(0, "leg", j)
         if j < len(legs) - 1:
             t_off = float(tr["time_s"].iloc[-1])
+            if "fuel_kg" in tr:
+                fuel_off = float(tr["fuel_kg"].iloc[-1])
             tr = tr.iloc[:-1]          # the next leg starts at this point
         frames.append(tr)
     return pd.concat(frames)

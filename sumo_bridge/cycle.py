@@ -51,7 +51,7 @@ from sumo_bridge.network import (
     load_network,
     resolve_route,
 )
-from vehicle_model.cycle import Node, OperatingCycle
+from vehicle_model.cycle import Node, OperatingCycle, merge_close_nodes
 from vehicle_model.driver import ACCEL_COMFORT_MPS2, DECEL_COMFORT_MPS2, anticipate_speed
 from vehicle_model.errors import InputError
 
@@ -343,7 +343,7 @@ def _resample(polyline, step_m, grade_window_m, grade_max, curvature_window_m,
     if max_speed_mps is not None:
         target = np.minimum(target, max_speed_mps)
 
-    nodes = stops_to_nodes(pl, stops)
+    nodes = merge_close_nodes(stops_to_nodes(pl, stops), float(step_m))
     target[0] = 0.0
     for node in nodes:
         k = int(round(node.distance_m / step_m))

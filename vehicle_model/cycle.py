@@ -33,7 +33,7 @@ import numpy as np
 from vehicle_model.driver import anticipate_speed
 from vehicle_model.errors import InputError
 
-__all__ = ["Node", "OperatingCycle"]
+__all__ = ["Node", "OperatingCycle", "merge_close_nodes"]
 
 DEFAULT_STEP_M = 10.0
 
@@ -319,7 +319,7 @@ class OperatingCycle:
                 **optional):
         v = np.array(v, dtype=np.float64)
         step = float(grid[1] - grid[0])
-        nodes = _merge_close_nodes(tuple(nodes), step)
+        nodes = merge_close_nodes(tuple(nodes), step)
         stop_mask = np.zeros(v.size, dtype=bool)
         stop_mask[0] = v[0] <= 0           # starts from standstill
         stop_mask[-1] = v[-1] <= 0          # ends at standstill
@@ -476,18 +476,23 @@ class OperatingCycle:
         raise InputError(f"{path}: unknown cycle format {suffix!r} (expected .csv or .vdri)")
 
 
-def _merge_close_nodes(nodes, step_m):
+def merge_close_nodes(nodes, step_m):
     """Merge nodes on the same or adjacent grid points into one.
 
     A standstill is a single grid point, so two stops closer than two steps
     (e.g. VECTO's stop rows 10 m apart) become one node at the first position
     whose times, mass changes and charger power are combined (times and
     masses added, charger the stronger one). The ids are joined with ``+``.
+    A node one step from the start (where every cycle starts at standstill)
+    moves to the start.
     """
     nodes = sorted(nodes, key=lambda n: n.distance_m)
     out = []
     for node in nodes:
         k = int(round(node.distance_m / step_m))
+        if k == 1:
+            node = replace(node, distance_m=0.0)
+            k = 0
         if out and k - int(round(out[-1].distance_m / step_m)) <= 1:
             prev = out[-1]
             out[-1] = replace(

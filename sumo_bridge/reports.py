@@ -64,7 +64,8 @@ def format_summary(summary: dict) -> str:
 
 
 _TABLE_COLS = [
-    ("vehicle", "truck", "{}"),
+    ("truck", "truck", "{}"),
+    ("vehicle", "vehicle", "{}"),
     ("kind", "kind", "{}"),
     ("distance_m", "km", "{:.1f}", 1e-3),
     ("trip_time_s", "trip h", "{:.2f}", 1 / 3600),
@@ -79,10 +80,26 @@ _TABLE_COLS = [
     ("soh_loss", "SoH loss %", "{:.4f}", 100),
     ("feasible", "feasible", "{}"),
 ]
+#: text columns (left-aligned)
+_TEXT_COLS = {"truck", "vehicle", "kind", "cycle"}
 
 
 def format_table(summaries, extra_cols=()) -> str:
-    """A fixed-width table with one row per summary (missing figures left blank)."""
+    """A fixed-width table with one row per summary (missing figures left blank).
+
+    Parameters
+    ----------
+    summaries : sequence of dict
+        Summaries (e.g. of :func:`vehicle_model.mission.simulate_mission`),
+        optionally with a ``truck`` key (SUMO vehicle id). A column shows up
+        when at least one summary has its key. Columns: truck, vehicle
+        model, kind, km, trip time and time on road [h], charging time
+        [min], fuel [L, L/100 km], battery energy [kWh, kWh/km], SoC min/end
+        [%], SoH loss [%], feasible (yes / NO, or a string such as
+        ``ERROR``).
+    extra_cols : sequence of tuple
+        More columns ``(key, header, format[, scale])``.
+    """
     cols = [c for c in _TABLE_COLS if any(s.get(c[0]) is not None for s in summaries)]
     cols += list(extra_cols)
     rows = []
@@ -103,12 +120,14 @@ def format_table(summaries, extra_cols=()) -> str:
         rows.append(row)
     heads = [c[1] for c in cols]
     widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(heads)]
-    out = ["  ".join(h.rjust(w) if i > 1 else h.ljust(w) for i, (h, w) in enumerate(zip(heads, widths,
-                                                                                      strict=True)))]
-    out.append("  ".join("-" * w for w in widths))
-    for r in rows:
-        out.append("  ".join(c.rjust(w) if i > 1 else c.ljust(w)
-                             for i, (c, w) in enumerate(zip(r, widths, strict=True))))
+    left = [c[0] in _TEXT_COLS for c in cols]
+
+    def line(cells):
+        return "  ".join(c.ljust(w) if lf else c.rjust(w)
+                         for c, w, lf in zip(cells, widths, left, strict=True)).rstrip()
+
+    out = [line(heads), "  ".join("-" * w for w in widths)]
+    out.extend(line(r) for r in rows)
     return "\n".join(out)
 
 
@@ -142,12 +161,26 @@ def write_trace(trace: pd.DataFrame, path) -> None:
         raise InputError(f"{path}: output must end in .csv or .parquet")
 
 
-def plot_result(result, path, nodes=None, title=None) -> None:
+def plot_result(result, path, nodes=None, title=None, soc_window=None) -> None:
     """PNG in the spirit of the report's Figs. 2-5 for one simulation result.
 
     Panels: elevation with reference and actual speed (Figs. 2, 4); demand and
     actual wheel power with the powertrain limits (Figs. 3, 5); SoC along the
     route with the charging stops marked (Fig. 4), for electric trucks.
+
+    Parameters
+    ----------
+    result : SimulationResult or MissionResult
+        With a trace.
+    path : str or os.PathLike
+        Output ``.png``.
+    nodes : list of dict, optional
+        Mission nodes (``MissionResult.summary["nodes"]``): every node is a
+        thin grey line, a charging node is labelled with its charging time
+        and SoC gain.
+    title : str, optional
+    soc_window : tuple of float, optional
+        ``(soc_min, soc_max)`` of the pack [-], drawn as dashed lines.
     """
     import matplotlib
 
@@ -167,6 +200,9 @@ def plot_result(result, path, nodes=None, title=None) -> None:
     ax2.fill_between(km, tr["elevation_m"], tr["elevation_m"].min(), color="C2", alpha=0.15)
     ax2.plot(km, tr["elevation_m"], color="C2", lw=0.8, label="elevation")
     ax2.set_ylabel("elevation [m]")
+    for node in nodes or []:
+        for a in axes:
+            a.axvline(node["distance_m"] / 1000, color="0.75", lw=0.6, ls=":", zorder=0)
     h1, l1 = ax.get_legend_handles_labels()
     h2, l2 = ax2.get_legend_handles_labels()
     ax.legend(h1 + h2, l1 + l2, loc="lower left", fontsize=8, ncol=3)
@@ -185,14 +221,21 @@ def plot_result(result, path, nodes=None, title=None) -> None:
     if electric:
         ax = axes[2]
         ax.plot(km, tr["soc"] * 100, color="C4", lw=1.0, label="SoC")
-        for node in nodes or []:
-            if node.get("charging_time_s", 0) > 0:
-                x = node["distance_m"] / 1000
-                ax.axvline(x, color="C1", lw=0.8, ls=":")
-                ax.annotate(f"charge {node['charging_time_s'] / 60:.0f} min", (x, ax.get_ylim()[1]),
-                            fontsize=7, rotation=90, va="top", ha="right")
+        if soc_window is not None:
+            for v, lab in zip(soc_window, ("SoC min", "SoC max"), strict=True):
+                ax.axhline(100 * v, color="C3" if lab == "SoC min" else "0.5", lw=0.8, ls="--",
+                           label=lab)
+        charging = [nd for nd in nodes or [] if nd.get("charging_time_s", 0) > 0]
+        for node in charging:
+            x = node["distance_m"] / 1000
+            ax.axvline(x, color="C1", lw=1.0, ls="-", alpha=0.7)
+            gain = 100 * ((node.get("soc_departure") or 0) - (node.get("soc_arrival") or 0))
+            ax.annotate(f"{node.get('id', '')}: charge {node['charging_time_s'] / 60:.0f} min, "
+                        f"+{gain:.1f} %", (x, 0.5), xycoords=("data", "axes fraction"),
+                        xytext=(4, 0), textcoords="offset points", fontsize=7, va="center",
+                        ha="left", bbox={"boxstyle": "round", "fc": "white", "ec": "C1", "alpha": 0.9})
         ax.set_ylabel("SoC [%]")
-        ax.legend(loc="lower left", fontsize=8)
+        ax.legend(loc="upper right", fontsize=8, ncol=3)
     axes[-1].set_xlabel("distance [km]")
     s = result.summary
     fig.suptitle(title or f"{s.get('vehicle')} on {s.get('cycle')}", fontsize=10)

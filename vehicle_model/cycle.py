@@ -193,9 +193,9 @@ class OperatingCycle:
             raise InputError(f"{self.name}: slice {start_m}..{end_m} m is outside the route")
         sl = slice(i0, i1 + 1)
         opt = {}
-        for name in ("curvature_1pm", "speed_curve_mps", "edge_id"):
-            a = getattr(self, name)
-            opt[name] = None if a is None else a[sl]
+        for col in ("curvature_1pm", "speed_curve_mps", "edge_id"):
+            a = getattr(self, col)
+            opt[col] = None if a is None else a[sl]
         s0 = self.distance_m[i0]
         # nodes by their grid point (as node_index), strictly inside the slice
         nodes = tuple(replace(n, distance_m=(k - i0) * self.step_m)

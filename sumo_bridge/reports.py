@@ -81,10 +81,10 @@ _TABLE_COLS = [
     ("feasible", "feasible", "{}"),
 ]
 #: text columns (left-aligned)
-_TEXT_COLS = {"truck", "vehicle", "kind", "cycle"}
+_TEXT_COLS = {"truck", "vehicle", "kind", "cycle", "status"}
 
 
-def format_table(summaries, extra_cols=()) -> str:
+def format_table(summaries, extra_cols=(), columns=None) -> str:
     """A fixed-width table with one row per summary (missing figures left blank).
 
     Parameters
@@ -99,8 +99,11 @@ def format_table(summaries, extra_cols=()) -> str:
         ``ERROR``).
     extra_cols : sequence of tuple
         More columns ``(key, header, format[, scale])``.
+    columns : sequence of tuple, optional
+        Use these columns instead of the summary columns.
     """
-    cols = [c for c in _TABLE_COLS if any(s.get(c[0]) is not None for s in summaries)]
+    base = _TABLE_COLS if columns is None else columns
+    cols = [c for c in base if any(s.get(c[0]) is not None for s in summaries)]
     cols += list(extra_cols)
     rows = []
     for s in summaries:

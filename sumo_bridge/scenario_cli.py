@@ -142,20 +142,62 @@ def _table_row(ev: TruckEvaluation) -> dict:
     return row
 
 
+_COMPARISON_COLS = [
+    ("truck", "truck", "{}"), ("status", "status", "{}"),
+    ("energy_none_kwh", "energy none kWh", "{:.1f}"), ("energy_traffic_kwh", "traffic kWh", "{:.1f}"),
+    ("energy_delta_pct", "Δ energy %", "{:+.1f}"), ("trip_time_none_s", "trip none h", "{:.2f}", 1 / 3600),
+    ("trip_time_traffic_s", "traffic h", "{:.2f}", 1 / 3600), ("time_delta_s", "Δ time min", "{:+.1f}", 1 / 60),
+    ("stops_none", "stops none", "{:.0f}"), ("stops_traffic", "stops traffic", "{:.0f}"),
+    ("wait_time_s", "waiting min", "{:.1f}", 1 / 60),
+    ("speed_shortfall_max_mps", "max shortfall km/h", "{:.1f}", 3.6),
+]
+
+
+def format_comparison(df) -> str:
+    """The traffic-vs-none table as fixed-width text (energy = fuel LHV + battery)."""
+    from sumo_bridge.reports import format_table
+
+    rows = [{k: (None if isinstance(v, float) and v != v else v) for k, v in r.items()}
+            for r in df.to_dict(orient="records")]
+    cols = [c for c in _COMPARISON_COLS if c[0] in df.columns]
+    return format_table(rows, columns=cols)
+
+
 def _traffic(args, scenario):
+    """Run the scenario in SUMO (``--traffic replay|coupled``) and put the realised cycles in.
+
+    Returns ``(scenario, comparison)``: the scenario whose trucks drive the
+    cycles SUMO produced (a failed SUMO truck keeps its error), and the
+    per-truck table against ``--traffic none`` (None for ``none``).
+    """
     mode = getattr(args, "traffic", "none") or "none"
     if mode == "none":
-        return scenario
-    try:
-        from sumo_bridge import traffic  # noqa: F401  (wired by the traffic module's owner)
-    except ImportError:
-        raise InputError(f"traffic mode {mode} is provided by sumo_bridge.traffic, which is not "
-                         "installed here; use --traffic none") from None
-    hook = getattr(traffic, "apply_traffic", None)
-    if hook is None:
-        raise InputError(f"traffic mode {mode}: sumo_bridge.traffic has no apply_traffic"
-                         "(scenario, mode, seed)")
-    return hook(scenario, mode=mode, seed=getattr(args, "seed", 42))
+        return scenario, None
+    from dataclasses import replace
+
+    from sumo_bridge.traffic import compare_to_none, run_traffic
+
+    ok = [c for c in scenario.trucks if c.error is None]
+    if not ok:
+        return scenario, None
+    runs = run_traffic(
+        scenario.configuration_file, [c.id for c in ok], mode=mode, seed=getattr(args, "seed", 42),
+        vehicles={c.id: c.vehicle for c in ok}, cycles={c.id: c.cycle for c in ok},
+        soc_initial={c.id: c.soc_initial for c in ok},
+        net_file=scenario.net_file, route_files=scenario.route_files,
+        additional_files=scenario.additional_files)
+    trucks = []
+    for case in scenario.trucks:
+        run = runs.get(case.id)
+        if case.error is not None or run is None:
+            trucks.append(case)
+        elif not run.ok or run.cycle is None:
+            trucks.append(replace(case, error=f"{case.id}: SUMO {mode} run: {run.status}"
+                                              f"{': ' + run.error if run.error else ''}"))
+        else:
+            trucks.append(replace(case, cycle=run.cycle))
+    comparison = compare_to_none(runs)
+    return replace(scenario, trucks=tuple(trucks)), comparison
 
 
 def run_scenario_evaluate(args) -> int:
@@ -173,7 +215,7 @@ def run_scenario_evaluate(args) -> int:
         configuration_file=args.configuration_file, net_file=args.net_file,
         route_files=_split(args.route_files), additional_files=_split(args.additional_files),
         vehicle=args.vehicle, step_m=args.step)
-    scenario = _traffic(args, scenario)
+    scenario, comparison = _traffic(args, scenario)
     evaluations = evaluate_scenario(scenario, soc_initial=args.soc_initial)
     failed = [ev for ev in evaluations if not ev.ok]
 
@@ -189,6 +231,8 @@ def run_scenario_evaluate(args) -> int:
         for ev in evaluations:
             if ev.ok and ev.result.trace is not None:
                 ev.result.trace.to_parquet(outdir / "traces" / f"{_safe_name(ev.id)}.parquet")
+        if comparison is not None:
+            comparison.to_csv(outdir / "traffic_comparison.csv", index=False)
         written.append(str(outdir))
     if args.plot is not None:
         from sumo_bridge.reports import plot_result
@@ -209,7 +253,10 @@ def run_scenario_evaluate(args) -> int:
     if args.json:
         from sumo_bridge.reports import to_json
 
-        print(to_json([truck_summary(ev) for ev in evaluations]))
+        out = [truck_summary(ev) for ev in evaluations]
+        if comparison is not None:
+            out = {"trucks": out, "traffic_comparison": comparison.to_dict(orient="records")}
+        print(to_json(out))
     else:
         from sumo_bridge.reports import format_table
 
@@ -219,6 +266,10 @@ def run_scenario_evaluate(args) -> int:
             if ev.ok:
                 print()
                 print(format_nodes(ev))
+        if comparison is not None:
+            print()
+            print(f"traffic ({args.traffic}, seed {args.seed}) against --traffic none:")
+            print(format_comparison(comparison))
         if written:
             print()
             print("written: " + "; ".join(written))

@@ -1,0 +1,194 @@
+"""Traffic-aware evaluation with libsumo (sumo_bridge.traffic): replay and coupled runs."""
+
+from __future__ import annotations
+
+import subprocess
+import warnings
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sumo_bridge.traffic import compare_to_none, run_traffic
+from vehicle_model.errors import InputError
+from vehicle_model.simulate import pack_parameters, simulate
+from vehicle_model.timestep import accel_max_mps2
+from vehicle_model.vehicle_io import load_preset
+
+ROOT = Path(__file__).resolve().parents[1]
+URBAN = ROOT / "networks" / "urban-delivery"
+
+TRUCK_VTYPE = ('<vType id="truck40" vClass="truck" sigma="0" speedDev="0" length="16.5" maxSpeed="25" '
+               'accel="1.0" decel="3.0" emergencyDecel="7.0" minGap="2.5">'
+               '<param key="truck_energy.vehicle" value="conventional-40t-vecto"/></vType>')
+CAR_VTYPE = ('<vType id="car" vClass="passenger" sigma="0" speedDev="0" length="4.5" maxSpeed="33" '
+             'accel="2.6" decel="4.5"/>')
+
+
+def _climb_net(tmp_path: Path) -> Path:
+    """Single-lane road: 1 km flat, 1.5 km at 6 %, 1 km flat (80 km/h); all points x,y,z."""
+    from sumolib import checkBinary
+
+    (tmp_path / "c.nod.xml").write_text(
+        '<nodes><node id="a" x="0" y="0" z="0"/><node id="b" x="1000" y="0" z="0"/>'
+        '<node id="c" x="2500" y="0" z="90"/><node id="d" x="3500" y="0" z="90"/></nodes>')
+    (tmp_path / "c.edg.xml").write_text(
+        '<edges><edge id="flat" from="a" to="b" numLanes="1" speed="22.22"/>'
+        '<edge id="climb" from="b" to="c" numLanes="1" speed="22.22"/>'
+        '<edge id="top" from="c" to="d" numLanes="1" speed="22.22"/></edges>')
+    net = tmp_path / "c.net.xml"
+    subprocess.run([checkBinary("netconvert"), "-n", str(tmp_path / "c.nod.xml"), "-e",
+                    str(tmp_path / "c.edg.xml"), "-o", str(net), "--offset.disable-normalization",
+                    "--no-turnarounds", "true"], check=True, capture_output=True)
+    return net
+
+
+def _routes(tmp_path: Path, body: str, name="r.rou.xml") -> Path:
+    p = tmp_path / name
+    p.write_text(f"<routes>{TRUCK_VTYPE}{CAR_VTYPE}{body}</routes>")
+    return p
+
+
+def _weak_truck():
+    v = load_preset("conventional-40t-vecto")
+    return replace(v, engine=replace(v.engine, power_max_w=150e3))
+
+
+@pytest.fixture(scope="module")
+def climb(tmp_path_factory):
+    return _climb_net(tmp_path_factory.mktemp("climb"))
+
+
+def test_replay_without_traffic_matches_none(climb):
+    rou = _routes(climb.parent, '<vehicle id="truck" type="truck40" depart="0" departSpeed="0">'
+                                '<route edges="flat climb top"/></vehicle>')
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        runs = run_traffic(net_file=climb, route_files=[rou], mode="replay")
+    run = runs["truck"]
+    assert run.ok, run.error
+    assert abs(run.distance_m[-1] - run.base_cycle.length_m) < 30.0  # one step at speed
+    veh = load_preset("conventional-40t-vecto")
+    e_none = simulate(veh, run.base_cycle).summary["fuel_kg"]
+    e_replay = simulate(veh, run.cycle).summary["fuel_kg"]
+    assert abs(e_replay / e_none - 1.0) < 0.02
+    assert run.waits == []
+
+
+def test_coupled_climb_truck_limits_and_slows_car(climb):
+    rou = _routes(climb.parent,
+                  '<vehicle id="truck" type="truck40" depart="0" departSpeed="0">'
+                  '<route edges="flat climb top"/></vehicle>'
+                  '<vehicle id="car" type="car" depart="6" departSpeed="0">'
+                  '<route edges="flat climb top"/></vehicle>')
+    car = []
+
+    def watch(ls, t):
+        if "car" in ls.vehicle.getIDList():
+            car.append((t, ls.vehicle.getRoadID("car"), ls.vehicle.getLanePosition("car"),
+                        ls.vehicle.getSpeed("car")))
+
+    truck = _weak_truck()
+    runs = run_traffic(net_file=climb, route_files=[rou], mode="coupled", vehicles={"truck": truck},
+                       step_callback=watch)
+    run = runs["truck"]
+    assert run.ok, run.error
+    assert run.collisions == 0
+    p = pack_parameters(truck)
+    v, d = run.speed_mps, run.distance_m
+    c = run.base_cycle
+    for i in range(v.size - 1):
+        k = min(int(d[i] / c.step_m), c.n_points - 1)
+        a = accel_max_mps2(p, v[i], c.grade[k], truck.mass_kg, 1.0, 1.0)
+        assert v[i + 1] <= v[i] + a * 1.0 + 1e-6, (i, v[i], v[i + 1], a)
+    on_climb = (d > 1800) & (d < 2400)
+    v_truck = float(np.mean(v[on_climb]))
+    assert v_truck < 15.0                    # the weak truck slows down on 6 %
+    car_climb = [s for (_, e, pos, s) in car if e == "climb" and 800 < pos < 1400]
+    assert car_climb
+    assert abs(np.mean(car_climb) - v_truck) < 2.0
+    assert np.mean(car_climb) < 0.6 * 22.22  # well below its own desired speed
+    # the energy is evaluated on the coupled trajectory
+    assert simulate(truck, run.cycle).summary["fuel_kg"] > 0
+
+
+def test_not_departed_and_teleported_are_reported(climb):
+    rou = _routes(climb.parent,
+                  '<vehicle id="blocker" type="car" depart="0" departSpeed="0"><route edges="flat climb"/>'
+                  '<stop lane="climb_0" endPos="200" duration="5000"/></vehicle>'
+                  '<vehicle id="stuck" type="truck40" depart="1" departSpeed="0">'
+                  '<route edges="flat climb top"/></vehicle>'
+                  '<vehicle id="late" type="truck40" depart="5000" departSpeed="0">'
+                  '<route edges="flat climb top"/></vehicle>', name="t.rou.xml")
+    runs = run_traffic(net_file=climb, route_files=[rou], mode="replay", end_s=400,
+                       extra_args=["--time-to-teleport", "60"])
+    assert runs["stuck"].status == "teleported" and "teleported" in runs["stuck"].error
+    assert runs["late"].status == "not_departed" and "never departed" in runs["late"].error
+    table = compare_to_none(runs)
+    assert set(table["status"]) == {"teleported", "not_departed"}
+    # the other trucks are still evaluated in a mixed run
+    rou2 = _routes(climb.parent,
+                   '<vehicle id="ok" type="truck40" depart="0" departSpeed="0"><route edges="flat climb top"/>'
+                   '</vehicle><vehicle id="late" type="truck40" depart="5000" departSpeed="0">'
+                   '<route edges="flat climb top"/></vehicle>', name="t2.rou.xml")
+    runs = run_traffic(net_file=climb, route_files=[rou2], mode="replay", end_s=600)
+    assert runs["ok"].ok and runs["ok"].cycle is not None
+    assert runs["late"].status == "not_departed"
+
+
+def test_sumo_errors_are_input_errors_and_do_not_poison(climb, tmp_path):
+    bad = tmp_path / "bad.rou.xml"
+    bad.write_text(f'<routes>{TRUCK_VTYPE}<vehicle id="x" type="truck40" depart="0">'
+                   '<route edges="flat nowhere"/></vehicle></routes>')
+    with pytest.raises(InputError, match="nowhere"):
+        run_traffic(net_file=climb, route_files=[bad], truck_ids=["x"], mode="replay")
+    with pytest.raises(InputError, match="does not exist"):
+        run_traffic(net_file=tmp_path / "missing.net.xml", route_files=[bad], mode="replay")
+    with pytest.raises(InputError, match="mode"):
+        run_traffic(net_file=climb, route_files=[bad], mode="fast")
+    rou = _routes(climb.parent, '<vehicle id="truck" type="truck40" depart="0" departSpeed="0">'
+                                '<route edges="flat climb top"/></vehicle>', name="ok.rou.xml")
+    runs = run_traffic(net_file=climb, route_files=[rou], mode="replay")   # next run is clean
+    assert runs["truck"].ok
+
+
+@pytest.fixture(scope="module")
+def urban_replay():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return run_traffic(URBAN / "urban-delivery-traffic.sumocfg", ["diesel_40t"], mode="replay", seed=7)
+
+
+def test_traffic_lights_become_wait_nodes(urban_replay):
+    run = urban_replay["diesel_40t"]
+    assert run.ok, run.error
+    waits = [n for n in run.cycle.nodes if n.id.startswith("wait@")]
+    assert len(waits) >= 3 and all(n.service_time_s > 0 for n in waits)
+    assert len(run.cycle.nodes) == len(waits) + len(run.base_cycle.nodes)
+    # standstills are nodes only: v_ref is zero at isolated points
+    z = run.cycle.speed_ref_mps <= 0
+    assert not (z[1:] & z[:-1]).any()
+    # distances are on the cycle's grid and monotone
+    assert np.all(np.diff(run.distance_m) >= 0)
+    assert abs(run.distance_m[-1] - run.base_cycle.length_m) < 30.0
+
+
+def test_same_seed_same_result(urban_replay):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        again = run_traffic(URBAN / "urban-delivery-traffic.sumocfg", ["diesel_40t"], mode="replay", seed=7)
+    a, b = urban_replay["diesel_40t"], again["diesel_40t"]
+    np.testing.assert_array_equal(a.time_s, b.time_s)
+    np.testing.assert_array_equal(a.speed_mps, b.speed_mps)
+    np.testing.assert_array_equal(a.cycle.speed_ref_mps, b.cycle.speed_ref_mps)
+    assert a.waits == b.waits
+
+
+@pytest.mark.slow
+def test_coupled_urban_with_traffic_no_collisions():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        runs = run_traffic(URBAN / "urban-delivery-traffic.sumocfg", mode="coupled")
+    assert runs["diesel_40t"].ok
+    assert runs["diesel_40t"].collisions == 0

@@ -333,16 +333,24 @@ def test_no_trucks(tmp_path, capsys):
     assert code == 2 and "no trucks to evaluate" in err
 
 
-def test_traffic_mode_without_traffic_module(capsys):
-    try:
-        import sumo_bridge.traffic  # noqa: F401
-    except ImportError:
-        pass
-    else:
-        pytest.skip("sumo_bridge.traffic exists")
-    code, _out, err = run(capsys, "-c", INTERCITY_CFG, "--traffic", "replay")
-    assert code == 2
-    assert "traffic mode replay is provided by sumo_bridge.traffic" in err
+def test_traffic_replay_through_the_cli(tmp_path, capsys):
+    """--traffic replay on urban-delivery with background traffic: the table against none."""
+    import json
+
+    cfg = URBAN / "urban-delivery-traffic.sumocfg"
+    code, out, err = run(capsys, "-c", cfg, "--traffic", "replay", "--seed", "7", "-o", tmp_path / "o")
+    assert code == 0, err
+    assert "against --traffic none" in out and "Δ energy %" in out
+    comp = (tmp_path / "o" / "traffic_comparison.csv").read_text().splitlines()
+    assert comp[0].startswith("truck,") and len(comp) == 3
+    # lights and queues appear as wait nodes of the replayed missions
+    nodes = (tmp_path / "o" / "nodes.csv").read_text()
+    assert "wait@" in nodes
+    code, out, _ = run(capsys, "-c", cfg, "--traffic", "replay", "--seed", "7", "--json")
+    data = json.loads(out)
+    assert {r["truck"] for r in data["traffic_comparison"]} == {"diesel_40t", "bev_40t"}
+    for r in data["traffic_comparison"]:
+        assert r["status"] == "ok" and r["energy_traffic_kwh"] > 0 and r["stops_traffic"] > r["stops_none"]
 
 
 def test_load_scenario_errors():

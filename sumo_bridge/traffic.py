@@ -320,14 +320,6 @@ def _sumo_args(scn, seed, step_length_s, begin_s, end_s, log, extra_args):
     return args + [str(a) for a in extra_args]
 
 
-def _static_dwell(vehicle, cycle, soc_initial):
-    """Dwell time per node id from the mission model on the static cycle [s] from the mission model."""
-    from vehicle_model.mission import simulate_mission
-
-    res = simulate_mission(vehicle, cycle, soc_initial=soc_initial, trace=False)
-    return {n["id"]: float(n.get("dwell_time_s", 0.0)) for n in res.summary.get("nodes", [])}
-
-
 # --------------------------------------------------------------------------- main entry
 def run_traffic(config=None, truck_ids=None, *, mode: str = "replay", seed: int = 42,
                 vehicles: dict | None = None, soc_initial: dict | None = None,
@@ -365,7 +357,8 @@ def run_traffic(config=None, truck_ids=None, *, mode: str = "replay", seed: int 
     extra_args : sequence of str
         More SUMO options.
     hold_charging : bool
-        Coupled mode: extend charging stops to the mission model's dwell time.
+        Coupled mode: charge at charger stops (running SoC) and hold the SUMO
+        stop for the charging time of Eq. (26) computed on arrival.
     step_callback : callable, optional
         Called as ``step_callback(libsumo, time_s)`` after every step (observers, tests).
 
@@ -464,7 +457,9 @@ def _loop(ls, runs, maps, mode, dt, end_s, hold_charging, step_callback=None):
             p = pack_parameters(run.vehicle, run.soc_initial, 0.0)
             coupled[vid] = {"p": p, "grade": c.grade, "mass": p[K.P_MASS0] + c.mass_delta_profile_kg(),
                             "step": c.step_m, "n": c.n_points, "soc": float(p[K.P_SOC0]), "v": 0.0, "k": 0,
-                            "amax": [], "socs": []}
+                            "amax": [], "socs": [],
+                            "chargers": _chargers(run, p) if hold_charging else [], "charge_left_s": 0.0,
+                            "charge_w": 0.0}
     t = ls.simulation.getTime()
     collisions = 0
     while True:
@@ -484,8 +479,6 @@ def _loop(ls, runs, maps, mode, dt, end_s, hold_charging, step_callback=None):
                 ls.vehicle.subscribe(vid, sub_vars)
                 active.add(vid)
                 runs[vid].depart_s = t
-                if mode == "coupled" and hold_charging:
-                    _hold_charging_stops(ls, runs[vid])
         for vid in ls.simulation.getStartingTeleportIDList():
             if vid in active:
                 run = runs[vid]
@@ -516,6 +509,8 @@ def _loop(ls, runs, maps, mode, dt, end_s, hold_charging, step_callback=None):
                 kp = st["k"]
                 # running SoC over the step just done (grade and mass where it started)
                 st["soc"] = soc_step(st["p"], st["v"], v, dt, st["grade"][kp], st["mass"][kp], st["soc"])
+                if st["chargers"] and (r[k_stop] & 1) and v < 0.1:
+                    _charge_at_stop(ls, runs[vid], st, d, dt)
                 a = accel_max_mps2(st["p"], v, st["grade"][k], st["mass"][k], st["soc"], dt)
                 ls.vehicle.setMaxSpeed(vid, max(v + a * dt, 1e-3))   # acts on the next step
                 st["v"], st["k"] = v, k
@@ -549,25 +544,50 @@ def _loop(ls, runs, maps, mode, dt, end_s, hold_charging, step_callback=None):
             run.waits = _find_waits(run, dt)
 
 
-def _hold_charging_stops(ls, run):
-    """Coupled mode: extend each charging stop to the mission model's dwell time."""
-    nodes = {n.id: n for n in run.base_cycle.nodes}
-    if run.vehicle is None or not any(n.charger_power_w > 0 for n in nodes.values()):
-        return
-    try:
-        dwell = _static_dwell(run.vehicle, run.base_cycle, run.soc_initial)
-    except InputError as exc:      # the mission model rejects the static cycle: no hold
-        run.notes.append(f"charging stops not extended: {exc}")
-        return
-    for i, stop in enumerate(ls.vehicle.getStops(run.id)):
-        sid = stop.stoppingPlaceID
-        node = next((n for nid, n in nodes.items() if sid and sid in nid.split("+")), None)
-        if node is None or node.charger_power_w <= 0:
+def _chargers(run, p):
+    """Coupled mode: the charging nodes of a truck's route with what Eq. (26) needs."""
+    from vehicle_model import kernel as K
+    from vehicle_model.mission import leg_delta_soc
+
+    nodes = [n for n in run.base_cycle.nodes if n.charger_power_w > 0]
+    if run.vehicle is None or not nodes or p[K.P_HAS_EL] < 0.5:
+        return []
+    dsoc = leg_delta_soc(run.vehicle, run.base_cycle, run.soc_initial)
+    return [{"node": n, "dsoc_next": dsoc.get(n.id, 0.0), "done": False,
+             "p_ch": min(n.charger_power_w, p[K.P_BAT_PCH])} for n in nodes]
+
+
+def _charge_at_stop(ls, run, st, distance_m, dt):
+    """Coupled mode, truck standing at a stop: charge at a charger node (Eqs. 19-20, 26).
+
+    On arrival the charging time follows Eq. (26) from the running SoC and
+    the next leg's relaxed Delta SoC; the SUMO stop is held at least that
+    long (``setStopParameter(..., "duration")``); the running SoC then rises
+    by ``P_ch dt / (n_pack C_pack)`` until the charging time is over.
+    """
+    from vehicle_model import kernel as K
+    from vehicle_model.mission import charging_time_s
+
+    p = st["p"]
+    tol = max(30.0, 3.0 * st["step"])
+    for ch in st["chargers"]:
+        node = ch["node"]
+        if ch["done"] or abs(distance_m - node.distance_m) > tol:
             continue
-        need = dwell.get(node.id, 0.0)
-        if need > stop.duration:
-            ls.vehicle.setStopParameter(run.id, i, "duration", repr(float(need)))
-            run.stop_durations_s[node.id] = need
+        ch["done"] = True
+        t_ch = charging_time_s(st["soc"], ch["dsoc_next"], p[K.P_SOC_MIN], p[K.P_SOC_MAX], p[K.P_CAP],
+                               ch["p_ch"], node.loading_time_s, node.service_time_s)
+        need = max(node.loading_time_s, node.service_time_s, t_ch)
+        stops = ls.vehicle.getStops(run.id, 1)
+        if stops and need > stops[0].duration:
+            ls.vehicle.setStopParameter(run.id, 0, "duration", repr(float(need)))
+        run.stop_durations_s[node.id] = need
+        st["charge_left_s"], st["charge_w"] = t_ch, ch["p_ch"]
+        break
+    if st["charge_left_s"] > 0.0:
+        h = min(dt, st["charge_left_s"])
+        st["soc"] = min(st["soc"] + st["charge_w"] * h / p[K.P_CAP], p[K.P_SOC_MAX])      # Eq. (20)
+        st["charge_left_s"] -= h
 
 
 def _find_waits(run, dt):

@@ -43,7 +43,7 @@ from vehicle_model.params import HybridTruck
 from vehicle_model.simulate import _summary, pack_parameters, run_batch_raw, simulate
 
 __all__ = ["MissionResult", "simulate_mission", "simulate_mission_many", "charging_time_s",
-           "mission_nodes_frame"]
+           "leg_delta_soc", "mission_nodes_frame"]
 
 #: summary fields of the kernel that add up over legs
 _ADDITIVE = [K.S_TIME_ON_ROAD_S, K.S_DISTANCE_DRIVEN_M, K.S_FUEL_KG, K.S_FUEL_ENERGY_J,
@@ -130,6 +130,7 @@ class _Plan:
     rows: list           # per node visited: dict of arrays (N,)
     active: list         # per leg (N,) bool: the truck drove the leg (no stall before)
     payload0: np.ndarray
+    dsoc: list = field(default_factory=list)   # per leg (N,) relaxed Delta SoC (step 1)
 
 
 def _leg_bounds(cycle: OperatingCycle):
@@ -186,7 +187,7 @@ def _plan(vehicles, cycle, soc_initial):
             dsoc.append(np.zeros(n))
     soc = params[:, K.P_SOC0].copy()
     alive = np.ones(n, dtype=bool)
-    plan = _Plan(bounds=bounds, raw=[], soc_dep=[], rows=[], active=[], payload0=payload0)
+    plan = _Plan(bounds=bounds, raw=[], soc_dep=[], rows=[], active=[], payload0=payload0, dsoc=dsoc)
     t_clock = np.zeros(n)
 
     def visit(k, soc_arr, dsoc_next):
@@ -395,6 +396,19 @@ def simulate_mission(vehicle, cycle: OperatingCycle, *, soc_initial: float | Non
                                  speed_initial_mps=0.0 if i0 in nodes_at else None, trace=True))
         frame = _join_traces(legs, plan.bounds, step, summary["nodes"])
     return MissionResult(trace=frame, summary=summary, legs=legs)
+
+
+def leg_delta_soc(vehicle, cycle: OperatingCycle, soc_initial=None) -> dict[str, float]:
+    """Relaxed ``Delta SoC`` of the leg that departs each node (step 1, Eqs. 17 and 23).
+
+    Returns ``{node id: SoC(s_{i+1}^-) - SoC(s_i)}`` (negative when the leg
+    consumes energy); what a charger at that node must cover by Eq. (26).
+    """
+    _check_types([vehicle], cycle)
+    plan = _plan([vehicle], cycle, soc_initial)
+    nodes_at = {int(k): nd for k, nd in zip(cycle.node_index(), cycle.nodes, strict=True)}
+    return {nodes_at[i0].id: float(plan.dsoc[j][0]) for j, (i0, _) in enumerate(plan.bounds)
+            if i0 in nodes_at}
 
 
 def _join_traces(legs, bounds, step, node_rows):

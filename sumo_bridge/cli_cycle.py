@@ -70,7 +70,10 @@ def run(args) -> int:
     t0 = time.perf_counter()
     net = load_network(args.net_file)
     t_read = time.perf_counter() - t0
-    ids = resolve_route(net, args.route, from_edge=args.from_edge, to_edge=args.to_edge)
+    try:
+        ids = resolve_route(net, args.route, from_edge=args.from_edge, to_edge=args.to_edge)
+    except InputError as exc:
+        raise InputError(f"{args.net_file}: {exc}") from None
     cycle = cycle_from_route(net, ids, lane_index=args.lane_index, step_m=args.step,
                              name=f"{ids[0]}..{ids[-1]}")
     t_build = time.perf_counter() - t0

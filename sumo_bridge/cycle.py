@@ -446,7 +446,10 @@ def cycle_from_route(
         net = load_network(net_or_path)
     else:
         net = net_or_path
-    ids = resolve_route(net, edges, from_edge, to_edge, vclass=vclass)
+    try:
+        ids = resolve_route(net, edges, from_edge, to_edge, vclass=vclass)
+    except InputError as exc:
+        raise InputError(f"{source}: {exc}" if source else str(exc)) from None
     pl = _route_polyline(net, ids, lane_index, vclass, stacklevel=3)
     return _resample(pl, step_m, grade_window_m, grade_max, curvature_window_m,
                      lateral_accel_mps2, speed_factor, max_speed_mps, accel_mps2, decel_mps2,

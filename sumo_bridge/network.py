@@ -53,6 +53,7 @@ __all__ = [
     "clear_network_cache",
     "load_network",
     "read_vehicle_routes",
+    "read_xml",
     "resolve_route",
     "route_polyline",
 ]
@@ -499,7 +500,8 @@ _PARAM_PREFIX = "truck_energy."
 _STOP_FIELDS = ("service_time_s", "loading_time_s", "mass_delta_kg", "charger_power_w")
 
 
-def _parse_xml(path):
+def read_xml(path, what: str = "XML file"):
+    """The root element of a (possibly gzipped) XML file; one-line InputError if unreadable."""
     p = Path(path)
     try:
         if p.suffix == ".gz":
@@ -507,9 +509,9 @@ def _parse_xml(path):
                 return ET.parse(fh).getroot()
         return ET.parse(p).getroot()
     except OSError as exc:
-        raise InputError(f"{p}: cannot read ({exc.strerror or exc})") from None
-    except ET.ParseError as exc:
-        raise InputError(f"{p}: not valid XML ({exc})") from None
+        raise InputError(f"{p}: cannot read {what} ({exc.strerror or exc})") from None
+    except (ET.ParseError, EOFError) as exc:
+        raise InputError(f"{p}: not a valid {what} (XML: {exc})") from None
 
 
 def read_vehicle_routes(path, additional_files=(), *, strict=True):
@@ -541,11 +543,11 @@ def read_vehicle_routes(path, additional_files=(), *, strict=True):
     -------
     list of VehicleRoute
     """
-    root = _parse_xml(path)
+    root = read_xml(path, "SUMO route file")
     places = {}
     for add in additional_files:
         for tag in _PLACES:
-            for el in _parse_xml(add).iter(tag):
+            for el in read_xml(add, "SUMO additional file").iter(tag):
                 places[(tag, el.get("id"))] = el
     routes = {r.get("id"): r for r in root.findall("route")}
     out = []

@@ -56,15 +56,13 @@ element.
 
 from __future__ import annotations
 
-import gzip
 import math
 import re
-import xml.etree.ElementTree as ET
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 from sumo_bridge.cycle import cycle_from_route
-from sumo_bridge.network import load_network, read_vehicle_routes
+from sumo_bridge.network import load_network, read_vehicle_routes, read_xml
 from vehicle_model.cycle import OperatingCycle
 from vehicle_model.errors import InputError
 from vehicle_model.mission import MissionResult, simulate_mission
@@ -158,18 +156,6 @@ class TruckEvaluation:
 
 
 # --------------------------------------------------------------------------- files
-def _read_root(path: Path, what: str):
-    try:
-        if path.suffix == ".gz":
-            with gzip.open(path) as fh:
-                return ET.parse(fh).getroot()
-        return ET.parse(path).getroot()
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read {what} ({exc.strerror or exc})") from None
-    except (ET.ParseError, EOFError) as exc:
-        raise InputError(f"{path}: not a valid {what} (XML: {exc})") from None
-
-
 def _file_list(value: str | None) -> list[str]:
     return [v for v in _SPLIT.split(value or "") if v]
 
@@ -195,7 +181,7 @@ def parse_sumocfg(path) -> dict:
         Unreadable file, invalid XML, root element not ``<configuration>``.
     """
     p = Path(path)
-    root = _read_root(p, "SUMO configuration")
+    root = read_xml(p, "SUMO configuration")
     if root.tag != "configuration":
         raise InputError(f"{p}: not a SUMO configuration (root element <{root.tag}>, "
                          "expected <configuration>)")
@@ -226,7 +212,7 @@ def _vtypes(files) -> dict:
     """vType id -> (element, file) from route and additional files."""
     out = {}
     for f in files:
-        root = _read_root(Path(f), "SUMO route/additional file")
+        root = read_xml(Path(f), "SUMO route/additional file")
         for el in root.iter("vType"):
             out[el.get("id")] = (el, Path(f))
     return out
@@ -320,7 +306,7 @@ def load_scenario(configuration_file=None, net_file=None, route_files=(), additi
     cycle_cache: dict = {}
     trucks = []
     for rou in rous:
-        root = _read_root(rou, "SUMO route file")
+        root = read_xml(rou, "SUMO route file")
         attrs = {v.get("id"): v for v in root.iter("vehicle")}
         for vr in read_vehicle_routes(rou, adds, strict=False):
             case = _truck_case(vr, attrs.get(vr.id), rou, vtypes, vehicle, net, step_m, cfg,

@@ -33,13 +33,12 @@ from __future__ import annotations
 import math
 import os
 import tempfile
-import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
-from sumo_bridge.network import load_network, read_vehicle_routes, route_polyline
+from sumo_bridge.network import load_network, read_vehicle_routes, read_xml, route_polyline
 from vehicle_model.cycle import Node, OperatingCycle
 from vehicle_model.errors import InputError
 
@@ -80,20 +79,6 @@ class Scenario:
     trucks: dict = field(default_factory=dict)
 
 
-def _split_files(value, base):
-    return [Path(base, p.strip()) if not Path(p.strip()).is_absolute() else Path(p.strip())
-            for p in (value or "").replace(" ", ",").split(",") if p.strip()]
-
-
-def _parse(path):
-    try:
-        return ET.parse(path).getroot()
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read ({exc.strerror or exc})") from None
-    except ET.ParseError as exc:
-        raise InputError(f"{path}: not valid XML ({exc})") from None
-
-
 def read_scenario(config=None, *, net_file=None, route_files=(), additional_files=(),
                   truck_ids=None) -> Scenario:
     """Read a ``.sumocfg`` (or net + routes + additionals) and find the evaluated trucks.
@@ -102,20 +87,14 @@ def read_scenario(config=None, *, net_file=None, route_files=(), additional_file
     (or the ids in ``truck_ids``, which must exist).
     """
     if config is not None:
-        config = Path(config)
-        root = _parse(config)
-        base = config.parent
-        inp = root.find("input")
+        from sumo_bridge.scenario import parse_sumocfg
 
-        def get(tag):
-            el = inp.find(tag) if inp is not None else None
-            return None if el is None else el.get("value")
-        net = _split_files(get("net-file"), base)
-        if not net:
-            raise InputError(f"{config}: no <net-file> in <input>")
-        net_file = net[0]
-        route_files = _split_files(get("route-files"), base)
-        additional_files = _split_files(get("additional-files"), base)
+        config = Path(config)
+        files = parse_sumocfg(config)
+        if files["net_file"] is None:
+            raise InputError(f"{config}: no <net-file>")
+        net_file, route_files, additional_files = (files["net_file"], files["route_files"],
+                                                   files["additional_files"])
     else:
         if net_file is None:
             raise InputError("traffic: give a .sumocfg or a net file")
@@ -127,7 +106,7 @@ def read_scenario(config=None, *, net_file=None, route_files=(), additional_file
             raise InputError(f"{config or net_file}: file {p} does not exist")
     vtypes = {}
     for f in [*route_files, *additional_files]:
-        for vt in _parse(f).iter("vType"):
+        for vt in read_xml(f, "SUMO route/additional file").iter("vType"):
             params = {p.get("key"): p.get("value") for p in vt.findall("param")}
             vtypes[vt.get("id")] = (params, vt.get("maxSpeed"))
     trucks = {}

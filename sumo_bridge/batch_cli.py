@@ -1,0 +1,72 @@
+"""``truck-energy batch SPEC.toml``: parameter sweeps over scenarios and cycles (see docs/batch.md).
+
+Exit status: 0 all cases ok, 1 some case failed (its ``error`` is in the
+results), 2 bad spec / options (one line, before any work starts).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(subparsers) -> None:
+    """Register the ``batch`` sub-command."""
+    p = subparsers.add_parser(
+        "batch", help="sweep vehicle configurations over scenarios/cycles (Parquet results, Pareto)",
+        description="Run a batch spec (TOML: scenarios and/or cycles, vehicles, a [grid] of dotted "
+                    "parameter paths, traffic mode). Results go to OUTDIR/results/part-*.parquet as "
+                    "chunks complete (an interrupted batch resumes), plus results.csv, pareto.csv and "
+                    "tradeoff.png. See docs/batch.md.")
+    p.add_argument("spec", metavar="SPEC.toml", help="batch spec")
+    p.add_argument("-o", "--output", metavar="OUTDIR",
+                   help="output folder (default: <spec name>-results next to the spec)")
+    p.add_argument("--workers", type=int, metavar="N", help="worker processes (default: the cores)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--scheduler", metavar="ADDRESS", help="run on a dask.distributed scheduler "
+                   "(tcp://host:8786)")
+    g.add_argument("--dask-local", action="store_true", help="run on a local dask.distributed cluster")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-plot", action="store_true", help="do not write tradeoff.png")
+    p.add_argument("--pareto-rows", type=int, default=15, metavar="K",
+                   help="Pareto-optimal configurations printed per truck (default 15)")
+    p.set_defaults(func=run)
+
+
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return str(v)
+
+
+def run(args) -> int:
+    """Run the ``batch`` sub-command; returns the exit status."""
+    from sumo_bridge.batch import load_spec, run_batch
+
+    spec = load_spec(args.spec)
+    outdir = Path(args.output) if args.output else Path(args.spec).with_name(f"{spec.name}-results")
+    rep = run_batch(spec, outdir, workers=args.workers, scheduler=args.scheduler,
+                    dask_local=args.dask_local, progress=not args.no_progress, plot=not args.no_plot)
+    print(f"batch {spec.name}: {rep.n_cases} cases ({rep.n_skipped} already stored, {rep.n_computed} "
+          f"computed in {rep.units_computed} chunks, {rep.wall_s:.1f} s), {rep.n_failed} failed")
+    res = rep.results
+    if rep.n_failed:
+        failed = res[res["error"].notna()]
+        print("failed cases (first 10):")
+        for _, r in failed.head(10).iterrows():
+            print(f"  {r['source']} / {r['truck']}: {r['error']}")
+    if len(rep.pareto):
+        objectives = [o for o in spec.objectives if o in rep.pareto]
+        grid_cols = [a.path for a in spec.grid if a.path in rep.pareto]
+        print(f"Pareto-optimal configurations (minimising {', '.join(objectives)}):")
+        for key, g in rep.pareto.groupby(["source", "truck", "vehicle", "traffic"], sort=False):
+            print(f"  {key[0]} / {key[1]} ({key[2]}, traffic {key[3]}): {len(g)} configurations")
+            cols = grid_cols + objectives
+            print("    " + "  ".join(f"{c:>20}" for c in cols))
+            for _, r in g.sort_values(objectives[0]).head(args.pareto_rows).iterrows():
+                print("    " + "  ".join(f"{_fmt(r[c]):>20}" for c in cols))
+    for name, path in rep.files.items():
+        print(f"  {name}: {path}")
+    print(f"  results: {outdir / 'results'} (Parquet dataset)")
+    return 1 if rep.n_failed else 0

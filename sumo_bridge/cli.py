@@ -107,6 +107,12 @@ def _add_evaluate(sub):
     p.add_argument("--vehicle", metavar="V", help="preset name or vehicle TOML file; with a "
                    "scenario: evaluate every vClass truck with it")
     p.add_argument("--soc-initial", type=float, help="initial state of charge [-]")
+    life = p.add_argument_group("battery service life (Eq. 33 extrapolated; electric trucks)")
+    life.add_argument("--trips-per-day", type=float, default=1.0, metavar="N", help="(1)")
+    life.add_argument("--days-per-year", type=float, default=250.0, metavar="N", help="(250)")
+    life.add_argument("--service-years", type=float, default=10.0, metavar="N", help="(10)")
+    life.add_argument("--no-night-charging", action="store_true",
+                      help="do not charge to SoC_max every night (default: charge)")
     p.add_argument("--step", type=float, default=10.0, metavar="M", help="distance step [m] (10)")
     p.add_argument("--lane-index", type=int, help="lane index for -n routes")
     p.add_argument("--traffic", choices=["none", "replay", "coupled"], default="none",
@@ -147,6 +153,7 @@ def _run_evaluate(args) -> int:
         raise InputError("evaluate: --vehicle NAME|FILE.toml is required for a cycle or route")
     vehicle = resolve_vehicle(args.vehicle)
     result = simulate(vehicle, cycle, soc_initial=args.soc_initial)
+    add_battery_life(result.summary, vehicle, args)
     if args.output:
         write_trace(result.trace, args.output)
     if args.plot is not None:
@@ -159,6 +166,18 @@ def _run_evaluate(args) -> int:
         if args.output:
             print(f"  trace written to {args.output}")
     return 0
+
+
+def add_battery_life(summary: dict, vehicle, args) -> None:
+    """Add the service-life battery figures to an electric truck's summary (CLI options)."""
+    from vehicle_model.battery import ServiceLife, battery_life
+
+    drive = getattr(vehicle, "drive", None)
+    if drive is None or summary.get("soh_loss") is None:
+        return
+    life = ServiceLife(trips_per_day=args.trips_per_day, days_per_year=args.days_per_year,
+                       years=args.service_years, night_charging=not args.no_night_charging)
+    summary.update(battery_life(summary, drive, life))
 
 
 def build_parser() -> argparse.ArgumentParser:

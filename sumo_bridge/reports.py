@@ -31,6 +31,8 @@ _SUMMARY_ROWS = [
     ("soc_min", "SoC minimum", lambda v: f"{100 * v:.1f} %"),
     ("soh_loss", "state-of-health loss", lambda v: f"{100 * v:.4f} %"),
     ("battery_empty_distance_m", "battery empty at", lambda v: f"{v / 1000:.2f} km"),
+    ("battery_life_years", "battery life", lambda v: f"{v:.1f} years"),
+    ("battery_replacements", "battery replacements", lambda v: f"{v} in the service life"),
     ("max_speed_shortfall_mps", "max. speed shortfall", lambda v: f"{3.6 * v:.1f} km/h"),
     ("stall_distance_m", "STALLED at", lambda v: f"{v / 1000:.3f} km"),
     ("feasible", "feasible", lambda v: "yes" if v else "NO"),

@@ -218,6 +218,12 @@ def run_scenario_evaluate(args) -> int:
     scenario, comparison = _traffic(args, scenario)
     evaluations = evaluate_scenario(scenario, soc_initial=args.soc_initial)
     failed = [ev for ev in evaluations if not ev.ok]
+    if hasattr(args, "trips_per_day"):
+        from sumo_bridge.cli import add_battery_life
+
+        for ev in evaluations:
+            if ev.ok:
+                add_battery_life(ev.result.summary, ev.case.vehicle, args)
 
     outdir = Path(args.output) if args.output else None
     written = []

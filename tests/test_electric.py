@@ -215,3 +215,21 @@ def test_soh_and_replacements():
     n2, per_year2 = battery_replacements(1e-3, ServiceLife(1, 1000, 10, True),
                                          night_charge_energy_j=0.5 * cap, capacity_j=cap)
     assert per_year2 == pytest.approx(1000 * (1e-3 + 0.5 / 4000))
+
+
+def test_battery_life_from_one_trip():
+    from vehicle_model.battery import battery_life
+
+    v = preset("bev-40t")
+    cap = v.drive.energy_capacity_j
+    summary = {"soh_loss": 2e-4, "soc_initial": 0.9, "soc_final": 0.6}
+    life = ServiceLife(trips_per_day=2, days_per_year=250, years=10, night_charging=True)
+    out = battery_life(summary, v.drive, life)
+    # night charge: 2 trips x 0.3 of the capacity = 0.6 (inside the 0.8 window)
+    per_day = 2 * 2e-4 + 0.6 * cap / (2 * 2000 * cap)
+    assert out["soh_loss_per_year"] == pytest.approx(250 * per_day, rel=1e-12)
+    assert out["battery_life_years"] == pytest.approx(1 / (250 * per_day), rel=1e-12)
+    assert out["battery_replacements"] == int(np.ceil(10 * 250 * per_day)) - 1
+    # night charging can put back at most the SoC window
+    out3 = battery_life(summary, v.drive, replace(life, trips_per_day=4))
+    assert out3["soh_loss_per_year"] == pytest.approx(250 * (4 * 2e-4 + 0.8 / 4000), rel=1e-12)

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["soc_after_charging", "soh_loss", "ServiceLife", "battery_replacements"]
+__all__ = ["soc_after_charging", "soh_loss", "ServiceLife", "battery_replacements", "battery_life"]
 
 
 def soc_after_charging(soc_arrival, charging_time_s, charger_power_w, capacity_j):
@@ -83,3 +83,35 @@ def battery_replacements(soh_loss_per_trip, life: ServiceLife, night_charge_ener
     per_year = per_day * life.days_per_year
     total = per_year * life.years
     return max(0, math.ceil(total - 1e-12) - 1), per_year
+
+
+def battery_life(summary: dict, drive, life: ServiceLife) -> dict:
+    """Battery wear over a service life from one trip's summary (Eq. 33 extrapolated).
+
+    Each trip wears ``summary["soh_loss"]`` (driving and charging at nodes).
+    Night charging (if ``life.night_charging``) puts back what the day's
+    trips took net from the battery, ``trips_per_day x (SoC_initial -
+    SoC_final)`` of the capacity, at most the SoC window, and wears the pack
+    by that energy too. End of life at ``S_h = 0`` (see
+    :func:`battery_replacements`).
+
+    Returns
+    -------
+    dict
+        ``battery_replacements``, ``soh_loss_per_year``, ``battery_life_years``
+        (years until ``S_h = 0``), and the service-life inputs.
+    """
+    cap = drive.energy_capacity_j
+    window = drive.pack.soc_max - drive.pack.soc_min
+    per_trip = max(summary["soc_initial"] - summary["soc_final"], 0.0)
+    night_j = min(life.trips_per_day * per_trip, window) * cap
+    n, per_year = battery_replacements(summary["soh_loss"], life, night_j, cap, drive.pack.cycle_life)
+    return {
+        "battery_replacements": n,
+        "soh_loss_per_year": per_year,
+        "battery_life_years": (1.0 / per_year) if per_year > 0 else None,
+        "service_trips_per_day": life.trips_per_day,
+        "service_days_per_year": life.days_per_year,
+        "service_years": life.years,
+        "service_night_charging": life.night_charging,
+    }

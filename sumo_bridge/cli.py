@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from pathlib import Path
 
 from vehicle_model.errors import InputError
@@ -189,25 +188,17 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     _add_vehicles(sub)
     _add_evaluate(sub)
-    try:
-        from sumo_bridge import cli_cycle
-    except ImportError:  # pragma: no cover - optional during development
-        cli_cycle = None
-    if cli_cycle is not None:
-        cli_cycle.add_parser(sub)
-    for mod_name in ("sumo_bridge.batch_cli", "sumo_bridge.regress"):
-        try:
-            mod = __import__(mod_name, fromlist=["add_parser"])
-        except ImportError:
-            continue
-        mod.add_parser(sub)
+    from sumo_bridge import batch_cli, cli_cycle, regress
+
+    cli_cycle.add_parser(sub)
+    batch_cli.add_parser(sub)
+    regress.add_parser(sub)
     return parser
 
 
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    t0 = time.perf_counter()
     try:
         code = args.func(args)
     except InputError as exc:
@@ -216,7 +207,6 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("truck-energy: interrupted", file=sys.stderr)
         return 130
-    del t0
     return int(code or 0)
 
 

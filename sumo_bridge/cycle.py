@@ -252,6 +252,9 @@ def stops_to_nodes(polyline: RoutePolyline, stops) -> tuple[Node, ...]:
             raise InputError(f"stop {name!r}: endPos {st.end_pos_m} m is outside edge {edge!r} "
                              f"(lane length {lane_len:.1f} m)")
         pos = min(max(pos, 0.0), lane_len)
+        if start + pos < after - 1e-6:
+            raise InputError(f"stop {name!r}: endPos {pos:.1f} m on edge {edge!r} is before the "
+                             f"previous stop (stops must be in route order)")
         after = start + pos
         nodes.append(Node(distance_m=start + pos, service_time_s=st.service_time_s,
                           loading_time_s=st.loading_time_s, mass_delta_kg=st.mass_delta_kg,

@@ -272,7 +272,9 @@ class RoutePolyline:
         return float(self.distance_m[-1])
 
     def edge_start_m(self, edge_id: str, after_m: float = 0.0) -> float:
-        """Distance where the first lane of ``edge_id`` at or after ``after_m`` starts [m].
+        """Distance where the first occurrence of ``edge_id`` not ending before ``after_m`` starts [m].
+
+        An occurrence that contains ``after_m`` counts (two stops on one edge).
 
         Raises
         ------
@@ -280,7 +282,7 @@ class RoutePolyline:
             The edge is not on the route after ``after_m``.
         """
         for span in self.spans:
-            if span.edge_id == edge_id and span.start_m >= after_m - 1e-6:
+            if span.edge_id == edge_id and span.end_m >= after_m - 1e-6:
                 return span.start_m
         raise KeyError(edge_id)
 

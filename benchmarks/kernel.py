@@ -6,7 +6,9 @@ For 1, 100 and 1000 configurations of each powertrain kind (payload and
 power varied so that no two are alike) it times ``simulate_many`` (one
 compiled, parallel call; summaries only) and, in the same run, the floor:
 a bare road-load-only numba loop over the same cycle, batched and parallel
-in the same way (``kernel.road_load_floor_batch``). Also ``simulate`` (one
+in the same way (``kernel.road_load_floor_batch``), and the scalar reference batch
+(``kernel.run_batch``, ``run_one`` per vehicle; ``simulate_many`` uses the vectorised
+``kernel_batch.run_batch_fast``, bit-identical to it). Also ``simulate`` (one
 vehicle with its trace) and, when installed, FASTSim 3 on the same speed
 trace (time domain, 1 Hz).
 Compilation is excluded (a warm-up call first); the best of ``--repeat``.
@@ -32,7 +34,7 @@ from sumo_bridge.cycle import cycle_from_route  # noqa: E402
 from vehicle_model import kernel as K  # noqa: E402
 from vehicle_model import load_preset, simulate, simulate_many  # noqa: E402
 from vehicle_model.road_load import aero_coefficient_kgpm  # noqa: E402
-from vehicle_model.simulate import _cycle_arrays  # noqa: E402
+from vehicle_model.simulate import _cycle_arrays, pack_parameters  # noqa: E402
 
 ROUTE = ("depot townA_urban townA_rural_exit motorway_M1 valley_road mountain_pass motorway_M2 "
          "townB_rural_entry townB_urban_west service_68km townB_urban_east townB_rural_exit "
@@ -84,7 +86,8 @@ def main(argv=None):
     print(f"# kernel benchmark: {cyc.length_m / 1000:.1f} km route, {cyc.n_points} points at "
           f"{cyc.step_m:.0f} m; {platform.processor() or platform.machine()}, "
           f"{os.cpu_count()} cores, numba threads {K.numba_threads()}")
-    print(f"{'kind':<16}{'N':>6}{'kernel s':>11}{'eval/s':>11}{'floor eval/s':>14}{'ratio':>8}")
+    print(f"{'kind':<16}{'N':>6}{'kernel s':>11}{'eval/s':>11}{'floor eval/s':>14}{'ratio':>8}"
+          f"{'run_one-batch eval/s':>22}")
     rows = []
     for name in ("conventional-40t-vecto", "bev-40t", "hybrid-80t"):
         for n in sizes:
@@ -98,9 +101,15 @@ def main(argv=None):
             t_f = best(lambda m=masses, c=c: K.road_load_floor_batch(
                 m, c.rolling_resistance, aero_coefficient_kgpm(c), step, v_ref, sin_t, cos_t),
                 args.repeat)
-            rows.append((name, n, t_k, n / t_k, n / t_f, t_f / t_k))
+            # the scalar reference path (kernel.run_batch: run_one per vehicle, prange)
+            params = np.stack([pack_parameters(v, None, float(v_ref[0])) for v in vehicles])
+            dmass = cyc.mass_delta_profile_kg()
+            K.run_batch(params[:1], step, v_ref, sin_t, cos_t, dmass, True)
+            t_r = best(lambda p=params, dm=dmass: K.run_batch(p, step, v_ref, sin_t, cos_t, dm, True),
+                       args.repeat)
+            rows.append((name, n, t_k, n / t_k, n / t_f, t_f / t_k, n / t_r))
             print(f"{name.split('-')[0]:<16}{n:>6}{t_k:>11.4f}{n / t_k:>11.0f}{n / t_f:>14.0f}"
-                  f"{t_f / t_k:>8.2f}")
+                  f"{t_f / t_k:>8.2f}{n / t_r:>22.0f}")
     v = load_preset("bev-40t")
     simulate(v, cyc)
     t_one = best(lambda: simulate(v, cyc), args.repeat)

@@ -17,6 +17,8 @@ Choices where the report is open (documented in docs/model.md and tested):
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 __all__ = ["efficiency", "fuel_rate_kgps", "threshold_power_w"]
@@ -44,6 +46,7 @@ def fuel_rate_kgps(engine, power_w):
     return np.where(p > 0, rate, 0.0)
 
 
+@functools.lru_cache(maxsize=4096)
 def threshold_power_w(engine, min_efficiency: float = 0.2) -> float:
     """``P_ice,th`` [W]: lowest power where the effective efficiency reaches ``min_efficiency``.
 

@@ -15,6 +15,7 @@ import numpy as np
 import pandas as pd
 
 from vehicle_model import kernel as K
+from vehicle_model import kernel_batch as KB
 from vehicle_model.cycle import OperatingCycle
 from vehicle_model.engine import threshold_power_w
 from vehicle_model.errors import InputError
@@ -262,8 +263,9 @@ def simulate_many(vehicles, cycle: OperatingCycle, *, soc_initial=None,
 def run_batch_raw(params: np.ndarray, cycle: OperatingCycle, enforce_soc_limits: bool = True):
     """The kernel's raw (N, N_SUMMARY) output for a packed parameter matrix."""
     step, v_ref, sin_t, cos_t, dmass = _cycle_arrays(cycle)
-    return K.run_batch(np.ascontiguousarray(params), step, v_ref, sin_t, cos_t, dmass,
-                       enforce_soc_limits)
+    # vectorised across vehicles; bit-identical to K.run_batch (tests/test_kernel_batch.py)
+    return KB.run_batch_fast(np.ascontiguousarray(params), step, v_ref, sin_t, cos_t, dmass,
+                             enforce_soc_limits)
 
 
 def summary_frame(summaries) -> pd.DataFrame:

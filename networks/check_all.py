@@ -132,7 +132,9 @@ def main() -> int:
         r = check_vecto(name, vdri)
         print(r)
         ok &= r["rms_z_error_m"] < 1.0 and abs(r["length_error_pct"]) < 0.5
-    for cfg in sorted(HERE.glob("*/*.sumocfg")):
+    # the *-traffic.sumocfg scenarios add background traffic (networks/make_traffic.py):
+    # cars may be teleported in queues there, which is SUMO's business, not the network's
+    for cfg in sorted(c for c in HERE.glob("*/*.sumocfg") if not c.stem.endswith("-traffic")):
         r = run_sumo(cfg)
         print(r)
         ok &= (r["rc"] == (0, 0) and not r["messages_end10"] and r["arrived"] == r["vehicles"]

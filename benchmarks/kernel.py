@@ -34,7 +34,14 @@ from sumo_bridge.cycle import cycle_from_route  # noqa: E402
 from vehicle_model import kernel as K  # noqa: E402
 from vehicle_model import load_preset, simulate, simulate_many  # noqa: E402
 from vehicle_model.road_load import aero_coefficient_kgpm  # noqa: E402
-from vehicle_model.simulate import _cycle_arrays, pack_parameters  # noqa: E402
+from vehicle_model.simulate import (  # noqa: E402
+    _cycle_arrays,
+    _pack_many,
+    _run_batch_arrays,
+    _summaries,
+    _validate_many,
+    pack_parameters,
+)
 
 ROUTE = ("depot townA_urban townA_rural_exit motorway_M1 valley_road mountain_pass motorway_M2 "
          "townB_rural_entry townB_urban_west service_68km townB_urban_east townB_rural_exit "
@@ -110,6 +117,18 @@ def main(argv=None):
             rows.append((name, n, t_k, n / t_k, n / t_f, t_f / t_k, n / t_r))
             print(f"{name.split('-')[0]:<16}{n:>6}{t_k:>11.4f}{n / t_k:>11.0f}{n / t_f:>14.0f}"
                   f"{t_f / t_k:>8.2f}{n / t_r:>22.0f}")
+            if n == max(sizes):
+                # where simulate_many's time goes (each part timed alone)
+                arrays = _cycle_arrays(cyc)
+                v0, socs = float(v_ref[0]), [None] * n
+                t_v = best(lambda vs=vehicles, a=arrays: _validate_many(vs, cyc, a[4]), args.repeat)
+                t_p = best(lambda vs=vehicles, ss=socs, u=v0: _pack_many(vs, ss, u), args.repeat)
+                pk = _pack_many(vehicles, socs, v0)
+                t_b = best(lambda p=pk, a=arrays: _run_batch_arrays(p, a), args.repeat)
+                raw = _run_batch_arrays(pk, arrays)
+                t_s = best(lambda vs=vehicles, r=raw, ss=socs: _summaries(vs, cyc, r, ss), args.repeat)
+                print(f"{'':<16}{'':>6}  parts: validate {t_v * 1e3:.1f} ms, pack {t_p * 1e3:.1f} ms, "
+                      f"kernel {t_b * 1e3:.1f} ms, summaries {t_s * 1e3:.1f} ms")
     v = load_preset("bev-40t")
     simulate(v, cyc)
     t_one = best(lambda: simulate(v, cyc), args.repeat)

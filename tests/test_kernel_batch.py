@@ -175,3 +175,92 @@ def test_lane_loops_are_vectorised():
     lines = fn.inspect_asm(fn.signatures[0]).splitlines()
     for op in ("vmulpd", "vaddpd", "vdivpd"):
         assert any(op in ln and ("ymm" in ln or "zmm" in ln) for ln in lines), op
+
+
+# ------------------------------------------------- the batched Python side of simulate_many
+
+@pytest.mark.parametrize("preset", PRESETS)
+def test_packed_parameters_are_the_equations(preset):
+    """Packed values against the equations they come from (Eqs. 4, 6, 11, 16, 28-32)."""
+    from vehicle_model.road_load import aero_coefficient_kgpm
+
+    v = load_preset(preset)
+    p = pack_parameters(v, None, 3.5)
+    c = v.chassis
+    assert p[K.P_MASS0] == v.mass_kg and p[K.P_V0] == 3.5
+    assert p[K.P_CAERO] == aero_coefficient_kgpm(c)
+    if getattr(v, "engine", None) is not None:
+        e = v.engine
+        assert p[K.P_ICE_FT] == pytest.approx(e.transmission_efficiency * e.torque_max_nm * e.ratio_max
+                                              / c.wheel_radius_m, rel=1e-15)
+        n = len(e.efficiency_curve_power_norm)
+        assert list(p[K.P_ETA_X:K.P_ETA_X + n]) == list(e.efficiency_curve_power_norm)
+        assert list(p[K.P_ETA_Y:K.P_ETA_Y + n]) == list(e.efficiency_curve_efficiency)
+    if getattr(v, "drive", None) is not None:
+        d = v.drive
+        assert p[K.P_BETA] == pytest.approx(d.pack.resistance_ohm / (d.pack_count * d.pack.voltage_v**2))
+        assert p[K.P_KAPPA] == pytest.approx(2 * d.machine.loss_coefficient_w_s2
+                                             / d.machine.loss_line_slope_nm_s)
+        assert p[K.P_CAP] == d.pack_count * d.pack.energy_capacity_j
+        assert p[K.P_SOC0] == d.pack.soc_max
+
+
+def test_pack_many_mixed_kinds_and_errors():
+    from vehicle_model.errors import InputError
+    from vehicle_model.simulate import _pack_many
+
+    pairs = []
+    for name in PRESETS:
+        pairs += _variants(name)[:3]
+    ref = np.stack([pack_parameters(v, s, 0.0) for v, s in pairs])
+    got = _pack_many([v for v, _ in pairs], [s for _, s in pairs], 0.0)
+    assert np.array_equal(ref.view(np.int64), got.view(np.int64))
+    bev = load_preset("bev-40t")
+    with pytest.raises(InputError, match="soc_initial must be within"):
+        _pack_many([bev, bev], [0.5, 1.5], 0.0)
+
+
+@pytest.mark.parametrize("preset", PRESETS)
+def test_summaries_equal_per_vehicle_summary(preset):
+    """simulate_many's batched summaries == simulate(...).summary, key order included."""
+    from vehicle_model import simulate, simulate_many
+
+    cyc = CYCLES["UrbanDelivery"]
+    pairs = _variants(preset)[:6]
+    vehicles = [v for v, _ in pairs]
+    socs = [s for _, s in pairs]
+    many = simulate_many(vehicles, cyc, soc_initial=socs)
+    for (v, s), got in zip(pairs, many, strict=True):
+        ref = simulate(v, cyc, soc_initial=s, trace=False).summary
+        assert got == ref
+        assert list(got) == list(ref)
+
+
+def test_simulate_many_validation_errors():
+    from vehicle_model import simulate_many
+    from vehicle_model.errors import InputError
+
+    cyc = CYCLES["UrbanDelivery"]
+    v = load_preset("conventional-40t-vecto")
+    with pytest.raises(InputError, match="not an OperatingCycle"):
+        simulate_many([v], object())
+    with pytest.raises(InputError, match="not a vehicle"):
+        simulate_many([object()], cyc)
+
+
+def test_simulate_many_rejects_unloading_more_than_payload():
+    from vehicle_model import simulate_many
+    from vehicle_model.cycle import Node
+    from vehicle_model.errors import InputError
+    from vehicle_model.simulate import _validate_pair
+
+    cyc = CYCLES["UrbanDelivery"]
+    v = load_preset("conventional-40t-vecto")
+    light = replace(v, chassis=replace(v.chassis, payload_kg=1000.0))
+    cyc2 = cyc.with_nodes([Node(distance_m=float(cyc.distance_m[cyc.n_points // 2]),
+                                mass_delta_kg=-5000.0)])
+    with pytest.raises(InputError) as ref:
+        _validate_pair(light, cyc2)
+    with pytest.raises(InputError) as got:
+        simulate_many([replace(v, chassis=replace(v.chassis, payload_kg=9000.0)), light], cyc2)
+    assert str(got.value) == str(ref.value)

@@ -10,11 +10,19 @@ split into
 
 A. a branch-free lane loop: road load, requested force, Eq. (6) check,
    braking clamp test (SIMD across lanes);
-B. a scalar fix-up over the lanes that are power/torque-limited (the Newton
-   solve of ``run_one``), braking-clamped or stalled;
-C. a branch-free lane loop: split of F (Eq. 8, hybrid rule), engine and fuel
-   (Fig. 1 interpolation by selects), electric chain, SoC, empty detection
-   and every accumulation (SIMD across lanes).
+B. where any lane is power/torque-limited: the limited lanes are compacted
+   and run_one's Newton solve runs on them as a masked SIMD loop (it iterates
+   while any lane is unfinished; a finished lane is frozen by selects, so each
+   lane does exactly run_one's iteration sequence), then the force on the
+   limit; the braking clamp (SIMD, where needed) and stalls (scalar, rare);
+C. one branch-free lane loop: split of F (Eq. 8, hybrid rule), engine and fuel
+   (Fig. 1 interpolation on last step's segment, by selects), electric chain,
+   SoC, empty detection and every accumulation (SIMD across lanes), followed
+   by scalar fix-ups for the rare lanes whose Fig. 1 segment changed (their
+   fuel of the step is added there) or whose battery just ran empty.
+
+The mass terms (m, m g, m g f_r, A, braking force) are recomputed only where
+the freight mass changes (the same operands give the same values).
 
 Every lane performs the same floating-point operations in the same order as
 ``run_one`` (no fastmath, so no reassociation and no FMA contraction), so the
@@ -95,14 +103,14 @@ from vehicle_model.kernel import (
     _x_limits,
 )
 
-LANES = 16         # vehicles per block (run-time value for the compiled code, see below)
-LMAX = 16          # row stride of the block buffer (compile-time): LANES <= LMAX
+LANES = 32         # vehicles per block (run-time value for the compiled code, see below)
+LMAX = 32          # row stride of the block buffer (compile-time): LANES <= LMAX
 
 
 # All per-block data live in ONE (N_ROWS, LMAX) buffer `w`, row = field, column = lane.
 # One base pointer and a constant row stride let LLVM prove the lane loops free of
 # aliasing (no run-time checks), so it vectorises them.
-C_MASS0 = 0
+C_MASS0 = 0       # lane constants (C_*)
 C_CRR = 1
 C_CAERO = 2
 C_BRAKE = 3
@@ -132,57 +140,78 @@ C_ETA_X0 = 26
 C_ETA_Y0 = 27
 C_ETA_XN = 28
 C_ETA_YN = 29
-X_V0 = 30
-X_SOC = 31
-X_SOC_MIN = 32
-X_T = 33
-X_FUEL = 34
-X_SHORT = 35
-X_EMPTY = 36
-X_EMPTY_D = 37
-X_AERO = 38
-X_BAT_IN = 39
-X_BAT_LOSS = 40
-X_BAT_OUT = 41
-X_THROUGH = 42
-X_BRAKING = 43
-X_EL_WHEEL = 44
-X_ENGINE = 45
-X_FRICTION = 46
-X_FUEL_E = 47
-X_ICE_BELOW = 48
-X_ICE_CHG = 49
-X_KINETIC = 50
-X_MOTOR_LOSS = 51
-X_POTENTIAL = 52
-X_REGEN = 53
-X_ROLLING = 54
-X_TRACTION = 55
-X_TRANS_LOSS = 56
-X_A = 57
-X_B = 58
-X_FREQ = 59
-X_FT2 = 60
-X_PW2 = 61
-X_REGEN_OK = 62
-X_FIX = 63
-X_U = 64
-X_F = 65
-X_M = 66
-X_DONE = 67
-X_VBAR = 68
-X_DT = 69
-X_FEL = 70
-X_FICE = 71
-X_FFRIC = 72
-X_PICE = 73
-X_PE = 74
-X_PN = 75
-X_XS = 76
-X_YS = 77
-X_SS = 78
-X_XH = 79
-R_EX = 80          # efficiency curve: x, y, slope of each segment (ETA_MAX_POINTS rows each)
+C_CAERO_DS = 30   # caero * ds
+C_INV_ETA_ICE_M1 = 31 # 1 / eta_ice - 1
+X_V0 = 32         # lane state and accumulators
+X_SOC = 33
+X_SOC_MIN = 34
+X_T = 35
+X_FUEL = 36
+X_SHORT = 37
+X_EMPTY = 38
+X_EMPTY_D = 39
+X_AERO = 40
+X_BAT_IN = 41
+X_BAT_LOSS = 42
+X_BAT_OUT = 43
+X_THROUGH = 44
+X_BRAKING = 45
+X_EL_WHEEL = 46
+X_ENGINE = 47
+X_FRICTION = 48
+X_FUEL_E = 49
+X_ICE_BELOW = 50
+X_ICE_CHG = 51
+X_KINETIC = 52
+X_MOTOR_LOSS = 53
+X_POTENTIAL = 54
+X_REGEN = 55
+X_ROLLING = 56
+X_TRACTION = 57
+X_TRANS_LOSS = 58
+X_M = 59          # mass terms of the current segment, updated where the freight mass changes
+X_MG = 60
+X_MGCRR = 61
+X_A = 62
+X_FMIN = 63
+X_B = 64          # phase A -> B -> C
+X_FT2 = 65
+X_PW2 = 66
+X_REGEN_OK = 67
+X_FIX = 68
+X_OVER = 69
+X_U = 70
+X_F = 71
+X_DONE = 72
+X_ACT = 73        # phase B: Newton still iterating, solve ok so far, stall on this segment
+X_OK = 74
+X_STALL = 75
+X_DT = 76         # phase C -> its deferred fix-ups (Fig. 1 segment change, battery empty)
+X_PICE = 77
+X_PE = 78
+X_PN = 79
+X_MISS = 80
+X_SOC_PREV = 81
+X_EMPTY_NOW = 82
+X_XS = 83         # the lane's current Fig. 1 segment
+X_YS = 84
+X_SS = 85
+X_XH = 86
+Y_IDX = 87         # phase B, compacted: lane index of the j-th limited lane, its Newton state
+Y_LIVE = 88
+Y_V0 = 89
+Y_A = 90
+Y_B = 91
+Y_U = 92
+Y_F = 93
+Y_FT1 = 94
+Y_PW1 = 95
+Y_FT2 = 96
+Y_PW2 = 97
+Y_ACT = 98
+Y_OK = 99
+Y_STALL = 100
+R_EX = 101          # efficiency curve: x, y, slope of each segment (ETA_MAX_POINTS rows each)
 R_EY = R_EX + ETA_MAX_POINTS
 R_ES = R_EY + ETA_MAX_POINTS
 N_ROWS = R_ES + ETA_MAX_POINTS
@@ -254,6 +283,7 @@ def _block(params, i0, nl, L, ds, v_ref, sin_t, cos_t, dmass, enforce_soc, out, 
         w[C_MASS0, l] = p[P_MASS0]
         w[C_CRR, l] = p[P_CRR]
         w[C_CAERO, l] = p[P_CAERO]
+        w[C_CAERO_DS, l] = p[P_CAERO] * ds
         w[C_BRAKE, l] = p[P_BRAKE_DECEL]
         w[C_HI, l] = 1.0 if has_ice else 0.0
         w[C_HE, l] = 1.0 if has_el else 0.0
@@ -261,6 +291,7 @@ def _block(params, i0, nl, L, ds, v_ref, sin_t, cos_t, dmass, enforce_soc, out, 
         w[C_FT_ICE, l] = p[P_ICE_FT] if has_ice else 0.0
         w[C_ETA_ICE, l] = eta_ice
         w[C_INV_ETA_ICE, l] = 1.0 / eta_ice
+        w[C_INV_ETA_ICE_M1, l] = 1.0 / eta_ice - 1.0
         w[C_LHV, l] = p[P_LHV]
         w[C_INV_LHV, l] = 1.0 / p[P_LHV]
         w[C_INV_PMAX, l] = 1.0 / p[P_ICE_PMAX]
@@ -306,29 +337,38 @@ def _block(params, i0, nl, L, ds, v_ref, sin_t, cos_t, dmass, enforce_soc, out, 
         ck = cos_t[k]
         sk = sin_t[k]
         vt = v_ref[k + 1]
+        if k == 0 or dmk != dmass[k - 1]:
+            # the mass terms change only where freight is loaded or unloaded (Eq. 4);
+            # the same operands give the same values, so they are computed only then
+            for l in range(L):
+                m = w[C_MASS0, l] + dmk
+                mg = m * GRAVITY
+                w[X_M, l] = m
+                w[X_MG, l] = mg
+                w[X_MGCRR, l] = mg * w[C_CRR, l]
+                w[X_A, l] = m + w[C_CAERO_DS, l]
+                w[X_FMIN, l] = -w[C_BRAKE, l] * m
         # ------------------------------------------- phase A: requested force, Eq. (6) check
         nfix = 0
+        nover = 0
         for l in range(L):
             v0 = w[X_V0, l]
-            soc = w[X_SOC, l]
             caero = w[C_CAERO, l]
             ft_ice = w[C_FT_ICE, l]
             pw_ice = w[C_PW_ICE, l]
             crr = w[C_CRR, l]
-            brake = w[C_BRAKE, l]
-            m = w[C_MASS0, l] + dmk
-            f_rg = m * GRAVITY * (crr * ck + sk)
-            A = m + caero * ds
+            mg = w[X_MG, l]
+            A = w[X_A, l]
+            f_min = w[X_FMIN, l]
+            f_rg = mg * (crr * ck + sk)
             B = f_rg + caero * v0 * v0
             a_req = (vt * vt - v0 * v0) * inv2ds
             f_req = A * a_req + B
             vbar_req = 0.5 * (v0 + vt)
             over1 = (f_req > ft_ice) | (f_req * vbar_req > pw_ice)
-            ft2 = 0.0
-            pw2 = 0.0
-            el_regen = False
             over = over1
             if EL:
+                soc = w[X_SOC, l]
                 he = (w[C_HE, l] > 0.5) if GEN else True
                 soc_lo = w[C_SOC_LO, l]
                 soc_hi = w[C_SOC_HI, l]
@@ -344,112 +384,179 @@ def _block(params, i0, nl, L, ds, v_ref, sin_t, cos_t, dmass, enforce_soc, out, 
                     over = over1 if pw2 == 0.0 else (over2 if pw_ice == 0.0 else over3)
                 else:
                     over = over1 if pw2 == 0.0 else over2
-            f_min = -brake * m
-            fix = over | (f_req < f_min)
-            w[X_A, l] = A
+                w[X_FT2, l] = ft2
+                w[X_PW2, l] = pw2
+                w[X_REGEN_OK, l] = 1.0 if el_regen else 0.0
+            live = w[X_DONE, l] == 0.0
+            fix = (over | (f_req < f_min)) & live
+            over = over & live
             w[X_B, l] = B
-            w[X_FREQ, l] = f_req
-            w[X_FT2, l] = ft2
-            w[X_PW2, l] = pw2
-            w[X_REGEN_OK, l] = 1.0 if el_regen else 0.0
             w[X_FIX, l] = 1.0 if fix else 0.0
-            w[X_M, l] = m
+            w[X_OVER, l] = 1.0 if over else 0.0
             w[X_U, l] = vt
             w[X_F, l] = f_req
             nfix += 1 if fix else 0
-        # ------------------------------- phase B: scalar fix-up (limits, braking clamp, stall)
+            nover += 1 if over else 0
+        # ------------------------------- phase B: limits (masked Newton), braking clamp, stall
         if nfix > 0:
-            for l in range(L):
-                if w[X_FIX, l] == 0.0 or w[X_DONE, l] != 0.0:
-                    continue
-                v0 = w[X_V0, l]
-                A = w[X_A, l]
-                B = w[X_B, l]
-                f_req = w[X_FREQ, l]
-                ft2 = w[X_FT2, l]
-                pw2 = w[X_PW2, l]
-                ft_ice = w[C_FT_ICE, l]
-                pw_ice = w[C_PW_ICE, l]
-                m = w[X_M, l]
-                u = vt
-                f = f_req
-                vbar_req = 0.5 * (v0 + vt)
-                if pw2 == 0.0:
-                    over = f_req > ft_ice or f_req * vbar_req > pw_ice
-                elif pw_ice == 0.0:
-                    over = f_req > ft2 or f_req * vbar_req > pw2
-                else:
-                    over = f_req > _force_max(ft_ice, pw_ice, ft2, pw2, vbar_req)
-                if over:
-                    # Eq. (5), second case: exactly run_one's Newton solve
-                    ok = True
-                    for _ in range(40):
+            nstall = 0
+            if nover > 0:
+                # Eq. (5), second case: run_one's Newton solve in every limited lane at once.
+                # The limited lanes are first compacted (to a multiple of 4 SIMD lanes, pad
+                # lanes inactive). A lane stops exactly where run_one's loop breaks (a
+                # stopped lane keeps its state by selects), so each lane performs
+                # run_one's iteration sequence.
+                j = 0
+                for l in range(L):
+                    if w[X_OVER, l] != 0.0:
+                        w[Y_IDX, j] = l
+                        j += 1
+                npad = (nover + 3) // 4 * 4
+                for j in range(npad):
+                    l = int(w[Y_IDX, j if j < nover else 0])
+                    w[Y_LIVE, j] = 1.0 if j < nover else 0.0
+                    w[Y_ACT, j] = 1.0 if j < nover else 0.0
+                    w[Y_OK, j] = 1.0
+                    w[Y_V0, j] = w[X_V0, l]
+                    w[Y_A, j] = w[X_A, l]
+                    w[Y_B, j] = w[X_B, l]
+                    w[Y_U, j] = vt
+                    w[Y_F, j] = w[X_F, l]
+                    w[Y_FT1, j] = w[C_FT_ICE, l]
+                    w[Y_PW1, j] = w[C_PW_ICE, l]
+                    w[Y_FT2, j] = w[X_FT2, l]
+                    w[Y_PW2, j] = w[X_PW2, l]
+                for _ in range(40):
+                    nact = 0
+                    for j in range(npad):
+                        act = w[Y_ACT, j] != 0.0
+                        v0 = w[Y_V0, j]
+                        A = w[Y_A, j]
+                        B = w[Y_B, j]
+                        u = w[Y_U, j]
+                        okl = w[Y_OK, j]
                         vb = 0.5 * (v0 + u)
                         fu = A * (u * u - v0 * v0) * inv2ds + B
                         h = fu * vb
                         dh = 2.0 * A * u * inv2ds * vb + 0.5 * fu
-                        if ft_ice * vb < pw_ice:
-                            h -= ft_ice * vb
-                            dh -= 0.5 * ft_ice
-                        else:
-                            h -= pw_ice
-                        if ft2 * vb < pw2:
-                            h -= ft2 * vb
-                            dh -= 0.5 * ft2
-                        else:
-                            h -= pw2
-                        if dh <= 0.0:
-                            ok = False
-                            break
+                        # (an absent driveline has F_T = P = 0, and h - 0.0 == h exactly)
+                        if ICE:
+                            ft_ice = w[Y_FT1, j]
+                            pw_ice = w[Y_PW1, j]
+                            c1 = ft_ice * vb < pw_ice
+                            h = (h - ft_ice * vb) if c1 else (h - pw_ice)
+                            dh = (dh - 0.5 * ft_ice) if c1 else dh
+                        if EL:
+                            ft2 = w[Y_FT2, j]
+                            pw2 = w[Y_PW2, j]
+                            c2 = ft2 * vb < pw2
+                            h = (h - ft2 * vb) if c2 else (h - pw2)
+                            dh = (dh - 0.5 * ft2) if c2 else dh
+                        bad1 = dh <= 0.0
                         du = h / dh
-                        u -= du
-                        if u <= 0.0:
-                            ok = False
-                            break
-                        if du < 1e-10 * (1.0 + u):
-                            break
-                    if ok:
-                        vb = 0.5 * (v0 + u)
-                        f = _force_max(ft_ice, pw_ice, ft2, pw2, vb)
-                        a = (f - B) / A
-                        u2 = v0 * v0 + 2.0 * a * ds
-                        ok = u2 > 1e-12
-                        if ok:
-                            u = np.sqrt(u2)
-                    if not ok:
-                        vb = 0.5 * v0
-                        f = _force_max(ft_ice, pw_ice, ft2, pw2, vb) if vb > 0 else ft_ice + ft2
-                        a = (f - B) / A
-                        dstop = 0.0
-                        if a < 0.0:
-                            dstop = v0 * v0 / (-2.0 * a)
-                            if dstop > ds:
-                                dstop = ds
-                        if l < nl:
-                            _finish(w, l, k, ds, True, k * ds + dstop, n, out[i0 + l])
-                        w[X_DONE, l] = 1.0
-                        ndone += 1
-                        u = vt                   # the lane keeps running, harmlessly, unused
-                        f = f_req
-                else:
-                    f_min = -w[C_BRAKE, l] * m
-                    if f_req < f_min:            # Eq. (5), third case
-                        f = f_min
-                        a = (f - B) / A
-                        u2 = v0 * v0 + 2.0 * a * ds
-                        u = np.sqrt(u2) if u2 > 0.0 else 0.0
-                w[X_U, l] = u
-                w[X_F, l] = f
-            if ndone == L:
-                return
-        # ------------------------------------ phase C1: split of F (Eq. 8), engine power
+                        un = u - du
+                        bad2 = un <= 0.0
+                        conv = du < 1e-10 * (1.0 + un)
+                        w[Y_U, j] = un if (act & (not bad1)) else u
+                        w[Y_OK, j] = 0.0 if (act & (bad1 | bad2)) else okl
+                        still = act & (not bad1) & (not bad2) & (not conv)
+                        w[Y_ACT, j] = 1.0 if still else 0.0
+                        nact += 1 if still else 0
+                    if nact == 0:
+                        break
+                for j in range(npad):
+                    live = w[Y_LIVE, j] != 0.0
+                    okl = w[Y_OK, j] != 0.0
+                    v0 = w[Y_V0, j]
+                    A = w[Y_A, j]
+                    B = w[Y_B, j]
+                    u = w[Y_U, j]
+                    # limited: the force exactly on the limit at the solved speed
+                    vb = 0.5 * (v0 + u)
+                    if ICE:
+                        ft_ice = w[Y_FT1, j]
+                        pw_ice = w[Y_PW1, j]
+                        f1 = pw_ice / vb if pw_ice < ft_ice * vb else ft_ice
+                    else:
+                        f1 = 0.0                          # ft_ice = pw_ice = 0
+                    if EL:
+                        ft2 = w[Y_FT2, j]
+                        pw2 = w[Y_PW2, j]
+                        f2 = pw2 / vb if pw2 < ft2 * vb else ft2
+                    else:
+                        f2 = 0.0                          # ft2 = pw2 = 0
+                    f_lim = f1 + f2
+                    a = (f_lim - B) / A
+                    u2 = v0 * v0 + 2.0 * a * ds
+                    ok2 = okl & (u2 > 1e-12)
+                    u_lim = np.sqrt(u2)
+                    lim = live & ok2
+                    w[Y_U, j] = u_lim if lim else vt
+                    w[Y_F, j] = f_lim if lim else w[Y_F, j]
+                    w[Y_STALL, j] = 1.0 if (live & (not ok2)) else 0.0
+                for j in range(nover):
+                    l = int(w[Y_IDX, j])
+                    w[X_U, l] = w[Y_U, j]
+                    w[X_F, l] = w[Y_F, j]
+                    st = w[Y_STALL, j]
+                    w[X_STALL, l] = st
+                    nstall += 1 if st != 0.0 else 0
+            if nfix > nover:
+                for l in range(L):
+                    # Eq. (5), third case: braking clamp
+                    brk = (w[X_FIX, l] != 0.0) & (w[X_OVER, l] == 0.0)
+                    v0 = w[X_V0, l]
+                    A = w[X_A, l]
+                    B = w[X_B, l]
+                    f_min = w[X_FMIN, l]
+                    ab = (f_min - B) / A
+                    u2b = v0 * v0 + 2.0 * ab * ds
+                    u_brk = np.sqrt(u2b) if u2b > 0.0 else 0.0
+                    w[X_U, l] = u_brk if brk else w[X_U, l]
+                    w[X_F, l] = f_min if brk else w[X_F, l]
+            if nstall > 0:
+                for l in range(L):
+                    if w[X_STALL, l] == 0.0:
+                        continue
+                    # stall: even stopping within the segment needs more force than available
+                    v0 = w[X_V0, l]
+                    A = w[X_A, l]
+                    B = w[X_B, l]
+                    ft2 = w[X_FT2, l]
+                    pw2 = w[X_PW2, l]
+                    ft_ice = w[C_FT_ICE, l]
+                    pw_ice = w[C_PW_ICE, l]
+                    vb = 0.5 * v0
+                    f = _force_max(ft_ice, pw_ice, ft2, pw2, vb) if vb > 0 else ft_ice + ft2
+                    a = (f - B) / A
+                    dstop = 0.0
+                    if a < 0.0:
+                        dstop = v0 * v0 / (-2.0 * a)
+                        if dstop > ds:
+                            dstop = ds
+                    if l < nl:
+                        _finish(w, l, k, ds, True, k * ds + dstop, n, out[i0 + l])
+                    w[X_DONE, l] = 1.0
+                    w[X_STALL, l] = 0.0
+                    ndone += 1
+                    w[X_U, l] = vt        # the lane keeps running, harmlessly, unused
+                    # (w[X_F, l] is still the requested force: a stalled lane is not `lim`)
+                if ndone == L:
+                    return
+        # ---------- phase C: split of F (Eq. 8), engine and fuel, electric chain, accumulations
+        fk = float(k)
         nseg = 0
+        nempty = 0
         for l in range(L):
             v0 = w[X_V0, l]
             u = w[X_U, l]
             f = w[X_F, l]
+            m = w[X_M, l]
+            A = w[X_A, l]
+            B = w[X_B, l]
             vbar = 0.5 * (v0 + u)
             dt = ds / vbar
+            a = (u * u - v0 * v0) * inv2ds
             pos = f >= 0.0
             if GEN:
                 hi = w[C_HI, l] > 0.5
@@ -458,15 +565,16 @@ def _block(params, i0, nl, L, ds, v_ref, sin_t, cos_t, dmass, enforce_soc, out, 
                 hi = ICE
                 he = EL
             hybrid = hi & he
+            # ------------------------------------------- split of F (Eq. 8, Section 2.3)
             if EL:
                 el_regen = w[X_REGEN_OK, l] > 0.5
-                ft2 = w[X_FT2, l]
-                pw2 = w[X_PW2, l]
                 pw_el_min = w[C_PW_EL_MIN, l]
                 fm0 = -w[C_FT_EL_REGEN, l]
                 fm1 = pw_el_min / vbar if pw_el_min > fm0 * vbar else fm0
                 fel_min = fm1 if (el_regen & ((f < 0.0) | hybrid)) else 0.0
                 if GEN:
+                    ft2 = w[X_FT2, l]
+                    pw2 = w[X_PW2, l]
                     eta_ice = w[C_ETA_ICE, l]
                     p_th = w[C_PTH, l]
                     ft_ice = w[C_FT_ICE, l]
@@ -497,11 +605,9 @@ def _block(params, i0, nl, L, ds, v_ref, sin_t, cos_t, dmass, enforce_soc, out, 
             f_el = f_el_p2 if pos else f_el_n
             f_ice = f_ice_p3 if pos else 0.0
             f_fric = 0.0 if pos else f - f_el_n
-            w[X_VBAR, l] = vbar
-            w[X_DT, l] = dt
-            w[X_FEL, l] = f_el
-            w[X_FICE, l] = f_ice
-            w[X_FFRIC, l] = f_fric
+            # ------------------------------------------------------- engine (Eqs. 10-12)
+            mdot = 0.0
+            miss = False
             if ICE:
                 inv_eta_ice = w[C_INV_ETA_ICE, l]
                 pmin = w[C_PICE_MIN, l]
@@ -512,75 +618,31 @@ def _block(params, i0, nl, L, ds, v_ref, sin_t, cos_t, dmass, enforce_soc, out, 
                 pn = pe * inv_pmax
                 x0 = w[C_ETA_X0, l]
                 xn = w[C_ETA_XN, l]
-                xl = w[X_XS, l]
-                xh = w[X_XH, l]
-                w[X_PICE, l] = p_ice
-                w[X_PE, l] = pe
-                w[X_PN, l] = pn
-                # the engine power changes slowly: last step's Fig. 1 segment usually holds
-                miss = (pn > x0) & (pn < xn) & (not ((pn > xl) & (pn <= xh)))
-                nseg += 1 if miss else 0
-        # ------------ phase C2: scalar search of the Fig. 1 segment where it changed
-        if ICE and nseg > 0:
-            for l in range(L):
-                pn = w[X_PN, l]
-                if not (pn > w[C_ETA_X0, l] and pn < w[C_ETA_XN, l]):
-                    continue
-                if w[X_XS, l] < pn <= w[X_XH, l]:
-                    continue
-                i = 1
-                while pn > w[R_EX + i, l]:
-                    i += 1
-                w[X_XS, l] = w[R_EX + i - 1, l]
-                w[X_XH, l] = w[R_EX + i, l]
-                w[X_YS, l] = w[R_EY + i - 1, l]
-                w[X_SS, l] = w[R_ES + i - 1, l]
-        # -------------------- phase C3: fuel, electric chain, SoC, all accumulations
-        fk = float(k)
-        for l in range(L):
-            v0 = w[X_V0, l]
-            u = w[X_U, l]
-            f = w[X_F, l]
-            m = w[X_M, l]
-            A = w[X_A, l]
-            B = w[X_B, l]
-            vbar = w[X_VBAR, l]
-            dt = w[X_DT, l]
-            f_el = w[X_FEL, l]
-            f_ice = w[X_FICE, l]
-            f_fric = w[X_FFRIC, l]
-            caero = w[C_CAERO, l]
-            crr = w[C_CRR, l]
-            lhv = w[C_LHV, l]
-            a = (u * u - v0 * v0) * inv2ds
-            if GEN:
-                hi = w[C_HI, l] > 0.5
-                he = w[C_HE, l] > 0.5
-            else:
-                hi = ICE
-                he = EL
-            hybrid = hi & he
-            mdot = 0.0
-            if ICE:
-                p_ice = w[X_PICE, l]
-                pe = w[X_PE, l]
-                pn = w[X_PN, l]
                 xs = w[X_XS, l]
+                xh = w[X_XH, l]
+                # the engine power changes slowly: last step's Fig. 1 segment usually holds;
+                # where it does not, the fuel of this step is added in the fix-up below
+                miss = (pn > x0) & (pn < xn) & (not ((pn > xs) & (pn <= xh)))
                 ys = w[X_YS, l]
                 ss = w[X_SS, l]
-                x0 = w[C_ETA_X0, l]
                 y0 = w[C_ETA_Y0, l]
-                xn = w[C_ETA_XN, l]
                 yn = w[C_ETA_YN, l]
                 inv_lhv = w[C_INV_LHV, l]
                 eta_i = ys + (pn - xs) * ss
                 eta_e = y0 if pn <= x0 else (yn if pn >= xn else eta_i)
                 mdot_c = pe * inv_lhv / eta_e
                 mdot = mdot_c if (hi & (p_ice > 0.0)) else 0.0
+                w[X_DT, l] = dt
+                w[X_PICE, l] = p_ice
+                w[X_PE, l] = pe
+                w[X_PN, l] = pn
+                w[X_MISS, l] = 1.0 if miss else 0.0
+                nseg += 1 if miss else 0
                 if GEN:
                     p_th = w[C_PTH, l]
                     below = hybrid & (p_ice > 0.0) & (p_ice < p_th * (1.0 - 1e-9))
                     w[X_ICE_BELOW, l] += dt if below else 0.0
+            # ---------------------------------------- electric chain (Eqs. 13-18, 28-32)
             if EL:
                 eta_el = w[C_ETA_EL, l]
                 inv_eta_el = w[C_INV_ETA_EL, l]
@@ -590,7 +652,6 @@ def _block(params, i0, nl, L, ds, v_ref, sin_t, cos_t, dmass, enforce_soc, out, 
                 soc_lo = w[C_SOC_LO, l]
                 soc = w[X_SOC, l]
                 empty = w[X_EMPTY, l]
-                empty_d = w[X_EMPTY_D, l]
                 smin = w[X_SOC_MIN, l]
                 p_elw = f_el * vbar
                 pm = p_elw * inv_eta_el if p_elw >= 0.0 else p_elw * eta_el     # Eq. (13)
@@ -610,7 +671,6 @@ def _block(params, i0, nl, L, ds, v_ref, sin_t, cos_t, dmass, enforce_soc, out, 
                 d_chg = e_bat if ((not dis) & (not (f < 0.0))) else 0.0
                 d_thr = abs(p_bat) * dt
                 empty_now = (enforce_soc & (empty == 0.0) & (soc_new <= soc_lo) & (p_bat > 0.0))
-                frac = (soc - soc_lo) / (soc - soc_new)
                 if GEN:
                     w[X_MOTOR_LOSS, l] += d_motor if he else 0.0
                     w[X_BAT_LOSS, l] += d_bloss if he else 0.0
@@ -634,37 +694,71 @@ def _block(params, i0, nl, L, ds, v_ref, sin_t, cos_t, dmass, enforce_soc, out, 
                     w[X_ICE_CHG, l] -= d_chg
                     w[X_THROUGH, l] += d_thr
                     soc_n = soc_new
-                w[X_EMPTY_D, l] = (fk + frac) * ds if empty_now else empty_d
+                # the battery runs empty (once per lane): its distance in the fix-up below
                 w[X_EMPTY, l] = 1.0 if empty_now else empty
+                w[X_EMPTY_NOW, l] = 1.0 if empty_now else 0.0
+                w[X_SOC_PREV, l] = soc
+                nempty += 1 if empty_now else 0
                 w[X_SOC, l] = soc_n
                 w[X_SOC_MIN, l] = soc_n if soc_n < smin else smin
             if ICE:
-                inv_eta_ice = w[C_INV_ETA_ICE, l]
-                d_ti = f_ice * ds * (inv_eta_ice - 1.0)
-                d_eng = f_ice * ds * inv_eta_ice
+                d_ti = f_ice * ds * w[C_INV_ETA_ICE_M1, l]
+                d_eng = f_ice * ds * w[C_INV_ETA_ICE, l]
                 if GEN:
                     w[X_TRANS_LOSS, l] += d_ti if hi else 0.0
                     w[X_ENGINE, l] += d_eng if hi else 0.0
                 else:
                     w[X_TRANS_LOSS, l] += d_ti
                     w[X_ENGINE, l] += d_eng
-            # ------------------------------------------------ energy terms
-            w[X_AERO, l] += caero * ds * (v0 * v0 + a * ds)
-            w[X_ROLLING, l] += m * GRAVITY * crr * ck * ds
-            w[X_POTENTIAL, l] += m * GRAVITY * sk * ds
+            # ------------------------------------------------------------ energy terms
+            w[X_AERO, l] += w[C_CAERO_DS, l] * (v0 * v0 + a * ds)
+            w[X_ROLLING, l] += w[X_MGCRR, l] * ck * ds
+            w[X_POTENTIAL, l] += w[X_MG, l] * sk * ds
             w[X_KINETIC, l] += m * a * ds
             fw = A * a + B
             fwp = fw >= 0.0
             w[X_TRACTION, l] += fw * ds if fwp else 0.0
             w[X_BRAKING, l] -= 0.0 if fwp else fw * ds
             w[X_FRICTION, l] -= f_fric * ds
-            w[X_FUEL_E, l] += mdot * dt * lhv
+            fuel_e = w[X_FUEL_E, l]
+            fuel = w[X_FUEL, l]
+            w[X_FUEL_E, l] = fuel_e if miss else fuel_e + mdot * dt * w[C_LHV, l]
+            w[X_FUEL, l] = fuel if miss else fuel + mdot * dt
             sf = vt - u
             sh = w[X_SHORT, l]
             w[X_SHORT, l] = sf if sf > sh else sh
-            w[X_FUEL, l] += mdot * dt
             w[X_T, l] += dt
             w[X_V0, l] = u
+        # -------- fix-up: the Fig. 1 segment changed (scalar search), then this step's fuel
+        if ICE and nseg > 0:
+            for l in range(L):
+                if w[X_MISS, l] == 0.0:
+                    continue
+                pn = w[X_PN, l]
+                i = 1
+                while pn > w[R_EX + i, l]:
+                    i += 1
+                xs = w[R_EX + i - 1, l]
+                ys = w[R_EY + i - 1, l]
+                ss = w[R_ES + i - 1, l]
+                w[X_XS, l] = xs
+                w[X_XH, l] = w[R_EX + i, l]
+                w[X_YS, l] = ys
+                w[X_SS, l] = ss
+                eta_e = ys + (pn - xs) * ss           # pn is strictly inside the curve
+                mdot_c = w[X_PE, l] * w[C_INV_LHV, l] / eta_e
+                hi = (w[C_HI, l] > 0.5) if GEN else True
+                mdot = mdot_c if (hi and w[X_PICE, l] > 0.0) else 0.0
+                dt = w[X_DT, l]
+                w[X_FUEL_E, l] += mdot * dt * w[C_LHV, l]
+                w[X_FUEL, l] += mdot * dt
+        # ------------------------------ fix-up: where the battery ran empty on this segment
+        if EL and nempty > 0:
+            for l in range(L):
+                if w[X_EMPTY_NOW, l] != 0.0:
+                    soc = w[X_SOC_PREV, l]
+                    frac = (soc - w[C_SOC_LO, l]) / (soc - w[X_SOC, l])
+                    w[X_EMPTY_D, l] = (fk + frac) * ds
     for l in range(nl):
         if w[X_DONE, l] == 0.0:
             _finish(w, l, n - 1, ds, False, np.nan, n, out[i0 + l])
@@ -723,6 +817,9 @@ def run_batch_fast(params, step, v_ref, sin_t, cos_t, dmass, enforce_soc, lanes=
         return K.run_batch(params, float(step), v_ref, sin_t, cos_t, dmass, bool(enforce_soc))
     if not 1 <= lanes <= LMAX:
         raise ValueError(f"lanes must be within 1 .. {LMAX}")
-    lanes = min(int(lanes), 4 * ((params.shape[0] + 3) // 4))    # no needless padding
+    nv = params.shape[0]
+    nblocks = (nv + int(lanes) - 1) // int(lanes)
+    per_block = (nv + nblocks - 1) // nblocks
+    lanes = min(int(lanes), 4 * ((per_block + 3) // 4))    # as few pad lanes as possible
     return _run_batch_fast(params, float(step), v_ref,
                            sin_t, cos_t, dmass, bool(enforce_soc), int(lanes))

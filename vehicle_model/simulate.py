@@ -36,60 +36,108 @@ ENERGY_TERMS = {
 def pack_parameters(vehicle, soc_initial: float | None = None,
                     speed_initial_mps: float = 0.0) -> np.ndarray:
     """The kernel's parameter vector for one vehicle (see ``kernel.P_*``)."""
-    p = np.zeros(K.N_PARAMS)
-    c = vehicle.chassis
-    p[K.P_MASS0] = vehicle.mass_kg
-    p[K.P_CRR] = c.rolling_resistance
-    p[K.P_CAERO] = aero_coefficient_kgpm(c)
-    p[K.P_BRAKE_DECEL] = c.brake_decel_max_mps2
-    p[K.P_V0] = speed_initial_mps
-    p[K.P_ICE_ETA] = 1.0
-    p[K.P_ETA_EL] = 1.0
-    p[K.P_LHV] = 1.0
-    p[K.P_ICE_PMAX] = 1.0
-    p[K.P_CAP] = 1.0
-    p[K.P_SOC_MAX] = 1.0
-    engine = getattr(vehicle, "engine", None)
+    return _pack_many([vehicle], [soc_initial], speed_initial_mps)[0]
+
+
+_HEAD = K.P_ETA_X          # the scalar parameters P_MASS0 .. P_ETA_N precede the curve
+
+
+def _pack_head(v, mass, soc_initial, speed_initial_mps, curves, hybrid):
+    """The scalar parameters (indices ``< P_ETA_X``) of one vehicle as a list, and the
+    index of its efficiency curve in ``curves`` (-1: no engine).
+    """
+    c = v.chassis
+    r = [0.0] * _HEAD
+    r[K.P_MASS0] = mass
+    r[K.P_CRR] = c.rolling_resistance
+    r[K.P_CAERO] = aero_coefficient_kgpm(c)
+    r[K.P_BRAKE_DECEL] = c.brake_decel_max_mps2
+    r[K.P_V0] = speed_initial_mps
+    r[K.P_ICE_ETA] = 1.0
+    r[K.P_ETA_EL] = 1.0
+    r[K.P_LHV] = 1.0
+    r[K.P_ICE_PMAX] = 1.0
+    r[K.P_CAP] = 1.0
+    r[K.P_SOC_MAX] = 1.0
+    ci = -1
+    engine = getattr(v, "engine", None)
     if engine is not None:
-        p[K.P_HAS_ICE] = 1.0
-        p[K.P_ICE_PMAX] = engine.power_max_w
-        p[K.P_ICE_PMIN] = engine.power_min_w
+        r[K.P_HAS_ICE] = 1.0
+        r[K.P_ICE_PMAX] = engine.power_max_w
+        r[K.P_ICE_PMIN] = engine.power_min_w
         eta = engine.transmission_efficiency
-        p[K.P_ICE_FT] = eta * engine.torque_max_nm * engine.ratio_max / c.wheel_radius_m  # Eq. (11)
-        p[K.P_ICE_ETA] = eta
-        p[K.P_LHV] = engine.fuel_lhv_jpkg
-        p[K.P_ICE_PTH] = threshold_power_w(engine) if isinstance(vehicle, HybridTruck) else 0.0
+        r[K.P_ICE_FT] = eta * engine.torque_max_nm * engine.ratio_max / c.wheel_radius_m
+        r[K.P_ICE_ETA] = eta
+        r[K.P_LHV] = engine.fuel_lhv_jpkg
+        r[K.P_ICE_PTH] = threshold_power_w(engine) if hybrid else 0.0
         x, y = engine.efficiency_curve_power_norm, engine.efficiency_curve_efficiency
         if len(x) > K.ETA_MAX_POINTS:
-            raise InputError(f"{vehicle.name}: the engine efficiency curve has {len(x)} points; "
+            raise InputError(f"{v.name}: the engine efficiency curve has {len(x)} points; "
                              f"at most {K.ETA_MAX_POINTS} are supported")
-        p[K.P_ETA_N] = len(x)
-        p[K.P_ETA_X:K.P_ETA_X + len(x)] = x
-        p[K.P_ETA_Y:K.P_ETA_Y + len(y)] = y
-        p[K.P_ETA_S:K.P_ETA_S + len(x) - 1] = np.diff(y) / np.diff(x)
-    drive = getattr(vehicle, "drive", None)
+        r[K.P_ETA_N] = len(x)
+        key = (x, y)
+        ci = curves.get(key, -1)
+        if ci < 0:
+            ci = curves[key] = len(curves)
+    drive = getattr(v, "drive", None)
     if drive is not None:
         m, pk = drive.machine, drive.pack
         n_em, n_p = drive.motor_count, drive.pack_count
         eta = m.transmission_efficiency
-        p[K.P_HAS_EL] = 1.0
-        p[K.P_EM_PMAX] = n_em * m.power_max_w
-        p[K.P_EM_PREGEN] = n_em * m.power_regen_max_w
-        p[K.P_EM_FT] = eta * n_em * m.torque_max_nm * m.ratio_max / c.wheel_radius_m       # Eq. (16)
-        p[K.P_EM_FT_REGEN] = n_em * m.torque_max_nm * m.ratio_max / (eta * c.wheel_radius_m)
-        p[K.P_KAPPA] = m.loss_factor
-        p[K.P_ETA_EL] = eta
-        p[K.P_BAT_PMAX] = n_p * pk.power_discharge_max_w
-        p[K.P_BAT_PCH] = n_p * pk.power_charge_max_w
-        p[K.P_BETA] = pk.resistance_ohm / (n_p * pk.voltage_v**2)
-        p[K.P_CAP] = drive.energy_capacity_j
-        p[K.P_SOC_MIN] = pk.soc_min
-        p[K.P_SOC_MAX] = pk.soc_max
+        r[K.P_HAS_EL] = 1.0
+        r[K.P_EM_PMAX] = n_em * m.power_max_w
+        r[K.P_EM_PREGEN] = n_em * m.power_regen_max_w
+        r[K.P_EM_FT] = eta * n_em * m.torque_max_nm * m.ratio_max / c.wheel_radius_m
+        r[K.P_EM_FT_REGEN] = n_em * m.torque_max_nm * m.ratio_max / (eta * c.wheel_radius_m)
+        r[K.P_KAPPA] = m.loss_factor
+        r[K.P_ETA_EL] = eta
+        r[K.P_BAT_PMAX] = n_p * pk.power_discharge_max_w
+        r[K.P_BAT_PCH] = n_p * pk.power_charge_max_w
+        r[K.P_BETA] = pk.resistance_ohm / (n_p * pk.voltage_v**2)
+        r[K.P_CAP] = drive.energy_capacity_j
+        r[K.P_SOC_MIN] = pk.soc_min
+        r[K.P_SOC_MAX] = pk.soc_max
         soc0 = pk.soc_max if soc_initial is None else float(soc_initial)
         if not 0.0 <= soc0 <= 1.0:
             raise InputError(f"soc_initial must be within [0, 1], got {soc0}")
-        p[K.P_SOC0] = soc0
-    return p
+        r[K.P_SOC0] = soc0
+    return r, ci
+
+
+def _pack_many(vehicles, socs, speed_initial_mps: float, masses=None) -> np.ndarray:
+    """The kernel's parameter matrix (N, N_PARAMS) for N vehicles (see ``kernel.P_*``).
+
+    The scalar parameters are gathered per vehicle into one list and converted at
+    once; the efficiency-curve part (x, y and slopes, 3 * ETA_MAX_POINTS values) is
+    built once per distinct curve (keyed by the curve's tuples) and broadcast.
+    """
+    n = len(vehicles)
+    if masses is None:
+        masses = [v.mass_kg for v in vehicles]
+    curves: dict = {}
+    heads = []
+    cidx = []
+    for v, mass, soc in zip(vehicles, masses, socs, strict=True):
+        r, ci = _pack_head(v, mass, soc, speed_initial_mps, curves, isinstance(v, HybridTruck))
+        heads.append(r)
+        cidx.append(ci)
+    P = np.zeros((n, K.N_PARAMS))
+    P[:, :_HEAD] = heads
+    if curves:
+        blocks = np.zeros((len(curves), K.N_PARAMS - _HEAD))
+        for (x, y), j in curves.items():
+            b = blocks[j]
+            nx = len(x)
+            b[0:nx] = x
+            b[K.P_ETA_Y - _HEAD:K.P_ETA_Y - _HEAD + len(y)] = y
+            b[K.P_ETA_S - _HEAD:K.P_ETA_S - _HEAD + nx - 1] = np.diff(y) / np.diff(x)
+        ci = np.asarray(cidx, dtype=np.intp)
+        has = ci >= 0
+        if has.all():
+            P[:, _HEAD:] = blocks[ci]
+        else:
+            P[has, _HEAD:] = blocks[ci[has]]
+    return P
 
 
 def _cycle_arrays(cycle: OperatingCycle):
@@ -118,55 +166,110 @@ class SimulationResult:
 
 
 def _summary(vehicle, cycle: OperatingCycle, raw: np.ndarray, soc_initial=None) -> dict:
-    r = {name: float(raw[i]) for i, name in enumerate(K.SUMMARY_FIELDS)}
-    dist = r["distance_driven_m"]
-    km = dist / 1000.0
-    out = {
-        "vehicle": vehicle.name,
-        "kind": kind_of(vehicle),
-        "cycle": cycle.name,
-        "distance_m": dist,
-        "route_length_m": cycle.length_m,
-        "time_on_road_s": r["time_on_road_s"],
-        "mean_speed_kmh": 3.6 * dist / r["time_on_road_s"] if r["time_on_road_s"] > 0 else 0.0,
-        "mass_initial_kg": vehicle.mass_kg,
-        "stalled": bool(r["stalled"]),
-        "stall_distance_m": None if math.isnan(r["stall_distance_m"]) else r["stall_distance_m"],
-        "max_speed_shortfall_mps": r["max_speed_shortfall_mps"],
-    }
-    engine = getattr(vehicle, "engine", None)
-    if engine is not None:
-        fuel_l = r["fuel_kg"] / engine.fuel_density_kgpm3 * 1000.0
-        out.update({
-            "fuel_kg": r["fuel_kg"],
-            "fuel_l": fuel_l,
-            "fuel_l_per_100km": fuel_l / km * 100.0 if km > 0 else 0.0,
-            "co2_kg": r["fuel_kg"] * engine.fuel_co2_kgpkg,
-        })
-    else:
-        out.update({"fuel_kg": 0.0, "fuel_l": 0.0, "fuel_l_per_100km": 0.0, "co2_kg": 0.0})
-    drive = getattr(vehicle, "drive", None)
-    if drive is not None:
-        cap = drive.energy_capacity_j
-        soc0 = drive.pack.soc_max if soc_initial is None else float(soc_initial)
-        e_kwh = r["battery_energy_j"] / 3.6e6
-        out.update({
-            "electric_energy_kwh": e_kwh,
-            "electric_energy_kwh_per_km": e_kwh / km if km > 0 else 0.0,
-            "regenerated_energy_kwh": r["regenerated_j"] / 3.6e6,
-            "soc_initial": soc0,
-            "soc_final": r["soc_final"],
-            "soc_min": r["soc_min"],
-            "soh_loss": r["battery_throughput_j"] / (2.0 * drive.pack.cycle_life * cap),  # Eq. (33)
-            "battery_throughput_kwh": r["battery_throughput_j"] / 3.6e6,
-            "battery_empty_distance_m": (None if math.isnan(r["battery_empty_distance_m"])
-                                         else r["battery_empty_distance_m"]),
-        })
-        if isinstance(vehicle, HybridTruck):
-            out["ice_charging_kwh"] = r["ice_charging_j"] / 3.6e6
-            out["ice_below_threshold_s"] = r["ice_below_threshold_s"]
-    out["energy_breakdown_j"] = {k: r[v] for k, v in ENERGY_TERMS.items()}
-    return out
+    return _summaries([vehicle], cycle, np.asarray(raw).reshape(1, -1), [soc_initial])[0]
+
+
+_F = {name: i for i, name in enumerate(K.SUMMARY_FIELDS)}
+_ENERGY_IDX = tuple((k, _F[v]) for k, v in ENERGY_TERMS.items())
+
+
+def _summaries(vehicles, cycle: OperatingCycle, raw: np.ndarray, socs, masses=None) -> list:
+    """The summary dict of each vehicle (row ``i`` of the kernel's raw output).
+
+    One pass over the rows as Python floats (``raw.tolist()``); the cycle's
+    constants are read once.
+    """
+    rows = np.asarray(raw, dtype=np.float64).tolist()
+    if masses is None:
+        masses = [v.mass_kg for v in vehicles]
+    cycle_name = cycle.name
+    route_length_m = cycle.length_m
+    isnan = math.isnan
+    i_dist, i_time = _F["distance_driven_m"], _F["time_on_road_s"]
+    i_stalled, i_stall_d = _F["stalled"], _F["stall_distance_m"]
+    i_short, i_fuel = _F["max_speed_shortfall_mps"], _F["fuel_kg"]
+    i_bat, i_reg, i_thr = _F["battery_energy_j"], _F["regenerated_j"], _F["battery_throughput_j"]
+    i_socf, i_socm, i_empty = _F["soc_final"], _F["soc_min"], _F["battery_empty_distance_m"]
+    i_chg, i_below = _F["ice_charging_j"], _F["ice_below_threshold_s"]
+    kinds = {}
+    out_list = []
+    for vehicle, r, soc_initial, mass in zip(vehicles, rows, socs, masses, strict=True):
+        t = type(vehicle)
+        kind = kinds.get(t)
+        if kind is None:
+            kind = kinds[t] = kind_of(vehicle)
+        dist = r[i_dist]
+        km = dist / 1000.0
+        t_road = r[i_time]
+        stall_d = r[i_stall_d]
+        out = {
+            "vehicle": vehicle.name,
+            "kind": kind,
+            "cycle": cycle_name,
+            "distance_m": dist,
+            "route_length_m": route_length_m,
+            "time_on_road_s": t_road,
+            "mean_speed_kmh": 3.6 * dist / t_road if t_road > 0 else 0.0,
+            "mass_initial_kg": mass,
+            "stalled": bool(r[i_stalled]),
+            "stall_distance_m": None if isnan(stall_d) else stall_d,
+            "max_speed_shortfall_mps": r[i_short],
+        }
+        engine = getattr(vehicle, "engine", None)
+        if engine is not None:
+            fuel_kg = r[i_fuel]
+            fuel_l = fuel_kg / engine.fuel_density_kgpm3 * 1000.0
+            out["fuel_kg"] = fuel_kg
+            out["fuel_l"] = fuel_l
+            out["fuel_l_per_100km"] = fuel_l / km * 100.0 if km > 0 else 0.0
+            out["co2_kg"] = fuel_kg * engine.fuel_co2_kgpkg
+        else:
+            out["fuel_kg"] = 0.0
+            out["fuel_l"] = 0.0
+            out["fuel_l_per_100km"] = 0.0
+            out["co2_kg"] = 0.0
+        drive = getattr(vehicle, "drive", None)
+        if drive is not None:
+            cap = drive.energy_capacity_j
+            soc0 = drive.pack.soc_max if soc_initial is None else float(soc_initial)
+            e_kwh = r[i_bat] / 3.6e6
+            thr = r[i_thr]
+            empty_d = r[i_empty]
+            out["electric_energy_kwh"] = e_kwh
+            out["electric_energy_kwh_per_km"] = e_kwh / km if km > 0 else 0.0
+            out["regenerated_energy_kwh"] = r[i_reg] / 3.6e6
+            out["soc_initial"] = soc0
+            out["soc_final"] = r[i_socf]
+            out["soc_min"] = r[i_socm]
+            out["soh_loss"] = thr / (2.0 * drive.pack.cycle_life * cap)             # Eq. (33)
+            out["battery_throughput_kwh"] = thr / 3.6e6
+            out["battery_empty_distance_m"] = None if isnan(empty_d) else empty_d
+            if isinstance(vehicle, HybridTruck):
+                out["ice_charging_kwh"] = r[i_chg] / 3.6e6
+                out["ice_below_threshold_s"] = r[i_below]
+        out["energy_breakdown_j"] = {k: r[j] for k, j in _ENERGY_IDX}
+        out_list.append(out)
+    return out_list
+
+
+def _validate_many(vehicles, cycle, dmass):
+    """:func:`_validate_pair` for every vehicle (same checks, same order, same errors),
+    with the cycle's mass-delta profile ``dmass`` computed once."""
+    low_delta = None
+    for vehicle in vehicles:
+        if not isinstance(vehicle, (ConventionalTruck, BatteryElectricTruck, HybridTruck)):
+            raise InputError(f"not a vehicle: {type(vehicle).__name__}")
+        if low_delta is None:
+            if not isinstance(cycle, OperatingCycle):
+                raise InputError(f"not an OperatingCycle: {type(cycle).__name__}")
+            low_delta = float(np.min(dmass if dmass is not None
+                                     else cycle.mass_delta_profile_kg()))
+        mass = vehicle.mass_kg
+        low = mass + low_delta
+        if low < mass - vehicle.chassis.payload_kg - 1e-6:
+            raise InputError(f"{cycle.source or cycle.name}: unloading removes more freight than "
+                             f"{vehicle.name} carries (payload {vehicle.chassis.payload_kg:.0f} kg, "
+                             f"mass would become {low:.0f} kg)")
 
 
 def _validate_pair(vehicle, cycle):
@@ -252,20 +355,28 @@ def simulate_many(vehicles, cycle: OperatingCycle, *, soc_initial=None,
             else [soc_initial] * len(vehicles))
     if len(socs) != len(vehicles):
         raise InputError("simulate_many: soc_initial must have one value per vehicle")
-    for v in vehicles:
-        _validate_pair(v, cycle)
+    arrays = None
+    if vehicles and isinstance(vehicles[0], (ConventionalTruck, BatteryElectricTruck, HybridTruck)) \
+            and isinstance(cycle, OperatingCycle):
+        arrays = _cycle_arrays(cycle)           # once: its mass-delta profile serves the checks
+    _validate_many(vehicles, cycle, None if arrays is None else arrays[4])
     v0 = float(cycle.speed_ref_mps[0]) if speed_initial_mps is None else float(speed_initial_mps)
-    params = np.stack([pack_parameters(v, s, v0) for v, s in zip(vehicles, socs, strict=True)])
-    raw = run_batch_raw(params, cycle, enforce_soc_limits)
-    return [_summary(v, cycle, raw[i], socs[i]) for i, v in enumerate(vehicles)]
+    masses = [v.mass_kg for v in vehicles]
+    params = _pack_many(vehicles, socs, v0, masses)
+    raw = _run_batch_arrays(params, arrays, enforce_soc_limits)
+    return _summaries(vehicles, cycle, raw, socs, masses)
+
+
+def _run_batch_arrays(params: np.ndarray, arrays, enforce_soc_limits: bool = True):
+    step, v_ref, sin_t, cos_t, dmass = arrays
+    # vectorised across vehicles; bit-identical to K.run_batch (tests/test_kernel_batch.py)
+    return KB.run_batch_fast(np.ascontiguousarray(params), step, v_ref, sin_t, cos_t, dmass,
+                             enforce_soc_limits)
 
 
 def run_batch_raw(params: np.ndarray, cycle: OperatingCycle, enforce_soc_limits: bool = True):
     """The kernel's raw (N, N_SUMMARY) output for a packed parameter matrix."""
-    step, v_ref, sin_t, cos_t, dmass = _cycle_arrays(cycle)
-    # vectorised across vehicles; bit-identical to K.run_batch (tests/test_kernel_batch.py)
-    return KB.run_batch_fast(np.ascontiguousarray(params), step, v_ref, sin_t, cos_t, dmass,
-                             enforce_soc_limits)
+    return _run_batch_arrays(params, _cycle_arrays(cycle), enforce_soc_limits)
 
 
 def summary_frame(summaries) -> pd.DataFrame:

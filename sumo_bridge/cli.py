@@ -207,6 +207,11 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("truck-energy: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:            # output piped into e.g. `head`: stop quietly
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     return int(code or 0)
 
 

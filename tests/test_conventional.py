@@ -59,11 +59,21 @@ def test_energy_balance_on_hilly_vecto_cycle(cycle, name):
     assert lhs == pytest.approx(rhs, rel=1e-6)
     # the truck ends at standstill where it started: no net kinetic energy
     assert abs(e["kinetic"]) < 1e-6 * e["traction"]
-    # engine work = traction at the wheel / transmission efficiency (no engine brake)
-    eta = preset(name).engine.transmission_efficiency
-    assert e["engine"] == pytest.approx(e["traction"] / eta, rel=1e-6)
-    # conventional: every braking joule goes to the friction brake
-    assert e["friction_brake"] == pytest.approx(e["braking"], rel=1e-9)
+    # the kernel sets engine work = traction / eta, friction brake = braking and fuel
+    # energy = fuel x LHV at the end (identities of the split without engine brake);
+    # check them against the trace's per-segment powers integrated over time
+    v = preset(name)
+    eta = v.engine.transmission_efficiency
+    tr = res.trace
+    dt = np.diff(tr["time_s"].to_numpy())
+    seg = tr.iloc[:-1]
+    assert e["engine"] == pytest.approx(float(np.sum(seg["engine_power_w"].to_numpy() * dt)),
+                                        rel=1e-6)
+    assert e["engine"] * (1.0 - eta) == pytest.approx(e["transmission_loss"], rel=1e-9)
+    assert e["friction_brake"] == pytest.approx(
+        float(np.sum(seg["friction_brake_power_w"].to_numpy() * dt)), rel=1e-6)
+    assert e["fuel"] == pytest.approx(
+        float(np.sum(seg["fuel_rate_kgps"].to_numpy() * dt)) * v.engine.fuel_lhv_jpkg, rel=1e-6)
 
 
 def test_potential_energy_matches_elevation():

@@ -188,6 +188,30 @@ def _x_limits(p):
     return x_max, x_min
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _road_energy(m0, crr, ds, sc, ss, sdc, sds):
+    """Rolling and potential energy [J] from the road sums over the driven segments.
+
+    ``sc, ss`` = sum of cos, sin of the road angle; ``sdc, sds`` = sum of the freight
+    mass change times cos, sin (m_k = m0 + dmass_k, Eq. 4). Shared by both kernels.
+    """
+    rolling = (m0 * sc + sdc) * GRAVITY * crr * ds
+    potential = (m0 * ss + sds) * GRAVITY * ds
+    return rolling, potential
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _conv_energy(traction, braking, fuel, inv_eta_ice, lhv):
+    """Conventional truck: engine, transmission loss, friction brake, fuel energy [J]."""
+    return traction * inv_eta_ice, traction * (inv_eta_ice - 1.0), braking, fuel * lhv
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _bev_electric_wheel(traction, braking, friction):
+    """Battery-electric truck: wheel work of the electric drive [J] (all but friction)."""
+    return traction - braking + friction
+
+
 @njit(cache=True, error_model="numpy")
 def run_one(p, step, v_ref, sin_t, cos_t, dmass, enforce_soc, record, trace, out):
     """Simulate one vehicle over one cycle; write the summary into ``out``.
@@ -207,6 +231,7 @@ def run_one(p, step, v_ref, sin_t, cos_t, dmass, enforce_soc, record, trace, out
     has_ice = p[P_HAS_ICE] > 0.5
     has_el = p[P_HAS_EL] > 0.5
     hybrid = has_ice and has_el
+    conv = has_ice and not has_el      # its engine/transmission/friction/fuel energies: at the end
     caero = p[P_CAERO]
     eta_ice = p[P_ICE_ETA]
     eta_el = p[P_ETA_EL]
@@ -418,7 +443,8 @@ def run_one(p, step, v_ref, sin_t, cos_t, dmass, enforce_soc, record, trace, out
             acc_motor_loss_j += kappa * abs(pm) * dt
             acc_battery_loss_j += beta * x * x * dt
             acc_transmission_loss_j += abs(pm - p_elw) * dt
-            acc_electric_wheel_j += f_el * ds
+            if hybrid:
+                acc_electric_wheel_j += f_el * ds
             soc_new = soc - p_bat * dt / cap                                 # Eq. (18)
             if p_bat >= 0.0:
                 acc_battery_out_j += p_bat * dt
@@ -428,7 +454,6 @@ def run_one(p, step, v_ref, sin_t, cos_t, dmass, enforce_soc, record, trace, out
                     acc_regenerated_j -= p_bat * dt
                 else:
                     acc_ice_charging_j -= p_bat * dt
-            acc_battery_throughput_j += abs(p_bat) * dt                # Eq. (33)
             if enforce_soc and not empty and soc_new <= soc_lo and p_bat > 0.0:
                 empty = True
                 frac = (soc - soc_lo) / (soc - soc_new)
@@ -443,22 +468,22 @@ def run_one(p, step, v_ref, sin_t, cos_t, dmass, enforce_soc, record, trace, out
                 acc_soc_min = soc
         else:
             soc_prev = soc
-        if has_ice:
+        if has_ice and not conv:
             acc_transmission_loss_j += f_ice * ds * (inv_eta_ice - 1.0)
         # ---------------------------------------------------------- energy terms
+        # (rolling and potential do not depend on the speed: from the road sums at the end)
         acc_aero_j += caero * ds * (v0 * v0 + a * ds)
-        acc_rolling_j += m * GRAVITY * p[P_CRR] * cos_t[k] * ds
-        acc_potential_j += m * GRAVITY * sin_t[k] * ds
         acc_kinetic_j += m * a * ds
         fw = A * a + B
         if fw >= 0.0:
             acc_traction_j += fw * ds
         else:
             acc_braking_j -= fw * ds
-        acc_friction_brake_j -= f_fric * ds
-        if has_ice:
-            acc_engine_energy_j += f_ice * ds * inv_eta_ice
-        acc_fuel_energy_j += mdot * dt * p[P_LHV]
+        if not conv:
+            acc_friction_brake_j -= f_fric * ds
+            if has_ice:
+                acc_engine_energy_j += f_ice * ds * inv_eta_ice
+            acc_fuel_energy_j += mdot * dt * p[P_LHV]
         sf = vt - u
         if sf > shortfall:
             shortfall = sf
@@ -512,6 +537,29 @@ def run_one(p, step, v_ref, sin_t, cos_t, dmass, enforce_soc, record, trace, out
         trace[last, T_BATTERY_POWER_MIN_W] = np.nan
         trace[last, T_MOTOR_POWER_MAX_W] = np.nan
         trace[last, T_MOTOR_POWER_MIN_W] = np.nan
+    # rolling and potential energy over the driven segments 0 .. last-1 (Eq. 2, Eq. 4)
+    sc = 0.0
+    ss = 0.0
+    sdc = 0.0
+    sds = 0.0
+    for k in range(last):
+        sc += cos_t[k]
+        ss += sin_t[k]
+        sdc += dmass[k] * cos_t[k]
+        sds += dmass[k] * sin_t[k]
+    acc_rolling_j, acc_potential_j = _road_energy(p[P_MASS0], p[P_CRR], ds, sc, ss, sdc, sds)
+    if conv:
+        # no electric drive, no engine brake: the split's identities
+        acc_engine_energy_j, acc_transmission_loss_j, acc_friction_brake_j, acc_fuel_energy_j = \
+            _conv_energy(acc_traction_j, acc_braking_j, fuel, inv_eta_ice, p[P_LHV])
+    elif has_el and not has_ice:
+        acc_electric_wheel_j = _bev_electric_wheel(acc_traction_j, acc_braking_j,
+                                                   acc_friction_brake_j)
+        # no engine: the battery is charged by regeneration only
+        acc_regenerated_j = acc_battery_in_j
+        acc_ice_charging_j = 0.0
+    if has_el:
+        acc_battery_throughput_j = acc_battery_out_j + acc_battery_in_j    # Eq. (33)
     acc_time_on_road_s = t
     acc_distance_driven_m = last * ds if not stalled else acc_stall_distance_m
     acc_fuel_kg = fuel

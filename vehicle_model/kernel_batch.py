@@ -24,6 +24,14 @@ C. one branch-free lane loop: split of F (Eq. 8, hybrid rule), engine and fuel
 The mass terms (m, m g, m g f_r, A, braking force) are recomputed only where
 the freight mass changes (the same operands give the same values).
 
+Summary terms that need no per-step work are set in :func:`_finish`, with the
+same formulas as the end of ``run_one``: rolling and potential energy from the
+road sums of :func:`road_prefix` (they do not depend on the speed), battery
+throughput = out + in; for a conventional lane engine, transmission loss,
+friction brake and fuel energy (identities of the split), for a
+battery-electric lane the electric wheel work, regenerated energy (= battery
+in) and ICE charging (0). (Rows X_ROLLING, X_POTENTIAL, X_THROUGH are unused.)
+
 Every lane performs the same floating-point operations in the same order as
 ``run_one`` (no fastmath, so no reassociation and no FMA contraction), so the
 summaries are bit-identical to ``run_one``'s; ``tests/test_kernel_batch.py``
@@ -99,7 +107,10 @@ from vehicle_model.kernel import (
     S_TIME_ON_ROAD_S,
     S_TRACTION_J,
     S_TRANSMISSION_LOSS_J,
+    _bev_electric_wheel,
+    _conv_energy,
     _force_max,
+    _road_energy,
     _x_limits,
 )
 
@@ -217,40 +228,88 @@ R_ES = R_EY + ETA_MAX_POINTS
 N_ROWS = R_ES + ETA_MAX_POINTS
 
 
+@njit(cache=True, error_model="numpy")
+def road_prefix(sin_t, cos_t, dmass):
+    """(4, n): sums over segments 0 .. j-1 of cos, sin, dmass cos, dmass sin in column j.
+
+    Summed in the order of ``run_one``'s end-of-run loop, so the rolling and potential
+    energies (:func:`kernel._road_energy`) are bit-identical to its.
+    """
+    n = cos_t.size
+    pref = np.zeros((4, n))
+    sc = 0.0
+    ss = 0.0
+    sdc = 0.0
+    sds = 0.0
+    for k in range(n - 1):
+        sc += cos_t[k]
+        ss += sin_t[k]
+        sdc += dmass[k] * cos_t[k]
+        sds += dmass[k] * sin_t[k]
+        pref[0, k + 1] = sc
+        pref[1, k + 1] = ss
+        pref[2, k + 1] = sdc
+        pref[3, k + 1] = sds
+    return pref
+
+
 @njit(cache=True, inline="always", error_model="numpy")
-def _finish(w, l, k, ds, stalled, stall_d, n, out_row):
-    """Write lane ``l``'s summary exactly as the end of ``run_one`` does."""
+def _finish(w, l, k, ds, stalled, stall_d, n, pref, out_row):
+    """Write lane ``l``'s summary exactly as the end of ``run_one`` does.
+
+    ``pref`` (4, n): the road sums of :func:`road_prefix` (rolling, potential energy).
+    """
     last = k if stalled else n - 1
     soc = w[X_SOC, l]
+    hi = w[C_HI, l] > 0.5
+    he = w[C_HE, l] > 0.5
+    rolling, potential = _road_energy(w[C_MASS0, l], w[C_CRR, l], ds, pref[0, last],
+                                      pref[1, last], pref[2, last], pref[3, last])
+    engine = w[X_ENGINE, l]
+    trans = w[X_TRANS_LOSS, l]
+    friction = w[X_FRICTION, l]
+    fuel_e = w[X_FUEL_E, l]
+    el_wheel = w[X_EL_WHEEL, l]
+    if hi and not he:
+        engine, trans, friction, fuel_e = _conv_energy(w[X_TRACTION, l], w[X_BRAKING, l],
+                                                       w[X_FUEL, l], w[C_INV_ETA_ICE, l],
+                                                       w[C_LHV, l])
+    regen = w[X_REGEN, l]
+    ice_chg = w[X_ICE_CHG, l]
+    if he and not hi:
+        el_wheel = _bev_electric_wheel(w[X_TRACTION, l], w[X_BRAKING, l], friction)
+        regen = w[X_BAT_IN, l]
+        ice_chg = 0.0
+    through = w[X_BAT_OUT, l] + w[X_BAT_IN, l] if he else 0.0       # Eq. (33)
     out_row[S_AERO_J] = w[X_AERO, l]
     out_row[S_BATTERY_EMPTY_DISTANCE_M] = w[X_EMPTY_D, l]
     out_row[S_BATTERY_ENERGY_J] = w[X_BAT_OUT, l] - w[X_BAT_IN, l]
     out_row[S_BATTERY_IN_J] = w[X_BAT_IN, l]
     out_row[S_BATTERY_LOSS_J] = w[X_BAT_LOSS, l]
     out_row[S_BATTERY_OUT_J] = w[X_BAT_OUT, l]
-    out_row[S_BATTERY_THROUGHPUT_J] = w[X_THROUGH, l]
+    out_row[S_BATTERY_THROUGHPUT_J] = through
     out_row[S_BRAKING_J] = w[X_BRAKING, l]
     out_row[S_DISTANCE_DRIVEN_M] = stall_d if stalled else last * ds
-    out_row[S_ELECTRIC_WHEEL_J] = w[X_EL_WHEEL, l]
-    out_row[S_ENGINE_ENERGY_J] = w[X_ENGINE, l]
-    out_row[S_FRICTION_BRAKE_J] = w[X_FRICTION, l]
-    out_row[S_FUEL_ENERGY_J] = w[X_FUEL_E, l]
+    out_row[S_ELECTRIC_WHEEL_J] = el_wheel
+    out_row[S_ENGINE_ENERGY_J] = engine
+    out_row[S_FRICTION_BRAKE_J] = friction
+    out_row[S_FUEL_ENERGY_J] = fuel_e
     out_row[S_FUEL_KG] = w[X_FUEL, l]
     out_row[S_ICE_BELOW_THRESHOLD_S] = w[X_ICE_BELOW, l]
-    out_row[S_ICE_CHARGING_J] = w[X_ICE_CHG, l]
+    out_row[S_ICE_CHARGING_J] = ice_chg
     out_row[S_KINETIC_J] = w[X_KINETIC, l]
     out_row[S_MAX_SPEED_SHORTFALL_MPS] = w[X_SHORT, l]
     out_row[S_MOTOR_LOSS_J] = w[X_MOTOR_LOSS, l]
-    out_row[S_POTENTIAL_J] = w[X_POTENTIAL, l]
-    out_row[S_REGENERATED_J] = w[X_REGEN, l]
-    out_row[S_ROLLING_J] = w[X_ROLLING, l]
+    out_row[S_POTENTIAL_J] = potential
+    out_row[S_REGENERATED_J] = regen
+    out_row[S_ROLLING_J] = rolling
     out_row[S_SOC_FINAL] = soc
     out_row[S_SOC_MIN] = w[X_SOC_MIN, l]
     out_row[S_STALLED] = 1.0 if stalled else 0.0
     out_row[S_STALL_DISTANCE_M] = stall_d
     out_row[S_TIME_ON_ROAD_S] = w[X_T, l]
     out_row[S_TRACTION_J] = w[X_TRACTION, l]
-    out_row[S_TRANSMISSION_LOSS_J] = w[X_TRANS_LOSS, l]
+    out_row[S_TRANSMISSION_LOSS_J] = trans
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -266,6 +325,7 @@ def _block(params, i0, nl, L, ds, v_ref, sin_t, cos_t, dmass, enforce_soc, out, 
     n = v_ref.size
     inv2ds = 0.5 / ds
     w = np.zeros((N_ROWS, LMAX))
+    pref = road_prefix(sin_t, cos_t, dmass)       # O(n) per block, against O(n L) lane-steps
     for l in range(L):
         p = params[i0 + (l if l < nl else nl - 1)]      # pad lanes repeat the last vehicle
         has_ice = p[P_HAS_ICE] > 0.5
@@ -535,7 +595,7 @@ def _block(params, i0, nl, L, ds, v_ref, sin_t, cos_t, dmass, enforce_soc, out, 
                         if dstop > ds:
                             dstop = ds
                     if l < nl:
-                        _finish(w, l, k, ds, True, k * ds + dstop, n, out[i0 + l])
+                        _finish(w, l, k, ds, True, k * ds + dstop, n, pref, out[i0 + l])
                     w[X_DONE, l] = 1.0
                     w[X_STALL, l] = 0.0
                     ndone += 1
@@ -669,7 +729,6 @@ def _block(params, i0, nl, L, ds, v_ref, sin_t, cos_t, dmass, enforce_soc, out, 
                 d_in = 0.0 if dis else e_bat
                 d_reg = e_bat if ((not dis) & (f < 0.0)) else 0.0
                 d_chg = e_bat if ((not dis) & (not (f < 0.0))) else 0.0
-                d_thr = abs(p_bat) * dt
                 empty_now = (enforce_soc & (empty == 0.0) & (soc_new <= soc_lo) & (p_bat > 0.0))
                 if GEN:
                     w[X_MOTOR_LOSS, l] += d_motor if he else 0.0
@@ -680,19 +739,15 @@ def _block(params, i0, nl, L, ds, v_ref, sin_t, cos_t, dmass, enforce_soc, out, 
                     w[X_BAT_IN, l] -= d_in if he else 0.0
                     w[X_REGEN, l] -= d_reg if he else 0.0
                     w[X_ICE_CHG, l] -= d_chg if he else 0.0
-                    w[X_THROUGH, l] += d_thr if he else 0.0
                     empty_now = empty_now & he
                     soc_n = soc_new if he else soc
                 else:
                     w[X_MOTOR_LOSS, l] += d_motor
                     w[X_BAT_LOSS, l] += d_bloss
                     w[X_TRANS_LOSS, l] += d_trans
-                    w[X_EL_WHEEL, l] += d_elw
                     w[X_BAT_OUT, l] += d_out
                     w[X_BAT_IN, l] -= d_in
-                    w[X_REGEN, l] -= d_reg
-                    w[X_ICE_CHG, l] -= d_chg
-                    w[X_THROUGH, l] += d_thr
+                    # (regenerated = battery in, no ICE charging, throughput: in _finish)
                     soc_n = soc_new
                 # the battery runs empty (once per lane): its distance in the fix-up below
                 w[X_EMPTY, l] = 1.0 if empty_now else empty
@@ -701,28 +756,27 @@ def _block(params, i0, nl, L, ds, v_ref, sin_t, cos_t, dmass, enforce_soc, out, 
                 nempty += 1 if empty_now else 0
                 w[X_SOC, l] = soc_n
                 w[X_SOC_MIN, l] = soc_n if soc_n < smin else smin
-            if ICE:
+            if GEN:
+                # (a conventional block's engine, transmission loss, friction brake and fuel
+                # energy are identities of the split: set in _finish, as in run_one)
                 d_ti = f_ice * ds * w[C_INV_ETA_ICE_M1, l]
                 d_eng = f_ice * ds * w[C_INV_ETA_ICE, l]
-                if GEN:
-                    w[X_TRANS_LOSS, l] += d_ti if hi else 0.0
-                    w[X_ENGINE, l] += d_eng if hi else 0.0
-                else:
-                    w[X_TRANS_LOSS, l] += d_ti
-                    w[X_ENGINE, l] += d_eng
+                w[X_TRANS_LOSS, l] += d_ti if hi else 0.0
+                w[X_ENGINE, l] += d_eng if hi else 0.0
             # ------------------------------------------------------------ energy terms
+            # (rolling and potential do not depend on the speed: set in _finish)
             w[X_AERO, l] += w[C_CAERO_DS, l] * (v0 * v0 + a * ds)
-            w[X_ROLLING, l] += w[X_MGCRR, l] * ck * ds
-            w[X_POTENTIAL, l] += w[X_MG, l] * sk * ds
             w[X_KINETIC, l] += m * a * ds
             fw = A * a + B
             fwp = fw >= 0.0
             w[X_TRACTION, l] += fw * ds if fwp else 0.0
             w[X_BRAKING, l] -= 0.0 if fwp else fw * ds
-            w[X_FRICTION, l] -= f_fric * ds
-            fuel_e = w[X_FUEL_E, l]
+            if EL:
+                w[X_FRICTION, l] -= f_fric * ds
             fuel = w[X_FUEL, l]
-            w[X_FUEL_E, l] = fuel_e if miss else fuel_e + mdot * dt * w[C_LHV, l]
+            if GEN:
+                fuel_e = w[X_FUEL_E, l]
+                w[X_FUEL_E, l] = fuel_e if miss else fuel_e + mdot * dt * w[C_LHV, l]
             w[X_FUEL, l] = fuel if miss else fuel + mdot * dt
             sf = vt - u
             sh = w[X_SHORT, l]
@@ -750,7 +804,8 @@ def _block(params, i0, nl, L, ds, v_ref, sin_t, cos_t, dmass, enforce_soc, out, 
                 hi = (w[C_HI, l] > 0.5) if GEN else True
                 mdot = mdot_c if (hi and w[X_PICE, l] > 0.0) else 0.0
                 dt = w[X_DT, l]
-                w[X_FUEL_E, l] += mdot * dt * w[C_LHV, l]
+                if GEN:
+                    w[X_FUEL_E, l] += mdot * dt * w[C_LHV, l]
                 w[X_FUEL, l] += mdot * dt
         # ------------------------------ fix-up: where the battery ran empty on this segment
         if EL and nempty > 0:
@@ -761,7 +816,7 @@ def _block(params, i0, nl, L, ds, v_ref, sin_t, cos_t, dmass, enforce_soc, out, 
                     w[X_EMPTY_D, l] = (fk + frac) * ds
     for l in range(nl):
         if w[X_DONE, l] == 0.0:
-            _finish(w, l, n - 1, ds, False, np.nan, n, out[i0 + l])
+            _finish(w, l, n - 1, ds, False, np.nan, n, pref, out[i0 + l])
 
 
 @njit(cache=True, error_model="numpy")

@@ -218,6 +218,18 @@ def charging_station_xml(cs_id: str, lane: str, start: float, end: float, power_
     return f"    <chargingStation {attrs(d)}/>"
 
 
+def build_plain_net(build_dir: Path, scenario_dir: Path, name: str, nodes: list[dict],
+                    edges: list[dict], options: list[str]) -> Path:
+    """Write ``<name>.nod.xml``/``.edg.xml`` into ``build_dir`` and netconvert them into
+    ``scenario_dir/<name>.net.xml.gz`` (with ``options`` after the input files); the net path."""
+    write_nodes(build_dir / f"{name}.nod.xml", nodes)
+    write_edges(build_dir / f"{name}.edg.xml", edges)
+    net_gz = scenario_dir / f"{name}.net.xml.gz"
+    run_netconvert(build_dir, net_gz,
+                   ["--node-files", f"{name}.nod.xml", "--edge-files", f"{name}.edg.xml", *options])
+    return net_gz
+
+
 def prepare_build_dir(scenario_dir: Path) -> Path:
     b = scenario_dir / "build"
     b.mkdir(exist_ok=True)

@@ -149,11 +149,7 @@ def build(name: str, vdri_name: str, scenario_dir: Path, title: str) -> dict:
             pts.append((x, 0.0, z))
         edges.append({"id": edge_id(a, sp), "from": nodes[i]["id"], "to": nodes[i + 1]["id"],
                       "numLanes": 1, "speed": sp / 3.6, "shape": pts})
-    nl.write_nodes(build_dir / f"{name}.nod.xml", nodes)
-    nl.write_edges(build_dir / f"{name}.edg.xml", edges)
-    net_gz = scenario_dir / f"{name}.net.xml.gz"
-    nl.run_netconvert(build_dir, net_gz, [
-        "--node-files", f"{name}.nod.xml", "--edge-files", f"{name}.edg.xml",
+    net_gz = nl.build_plain_net(build_dir, scenario_dir, name, nodes, edges, [
         "--no-turnarounds", "true", "--geometry.remove", "false",
         # no junction-internal lanes: SUMO gives each (0 m long) internal lane a length of
         # 0.1 m, which would add 0.1 m per edge boundary (65 m on UrbanDelivery) to the

@@ -181,11 +181,7 @@ def main():
                       "shape": pts[::-1]})
 
     build_dir = nl.prepare_build_dir(HERE)
-    nl.write_nodes(build_dir / f"{NAME}.nod.xml", nodes)
-    nl.write_edges(build_dir / f"{NAME}.edg.xml", edges)
-    net_gz = HERE / f"{NAME}.net.xml.gz"
-    nl.run_netconvert(build_dir, net_gz, [
-        "--node-files", f"{NAME}.nod.xml", "--edge-files", f"{NAME}.edg.xml",
+    net_gz = nl.build_plain_net(build_dir, HERE, NAME, nodes, edges, [
         "--no-turnarounds", "true", "--geometry.remove", "false",
     ])
 

@@ -129,11 +129,7 @@ BEV_SOC_INITIAL = 0.135
 def main():
     nodes, edges = build_net()
     build_dir = nl.prepare_build_dir(HERE)
-    nl.write_nodes(build_dir / f"{NAME}.nod.xml", nodes)
-    nl.write_edges(build_dir / f"{NAME}.edg.xml", edges)
-    net_gz = HERE / f"{NAME}.net.xml.gz"
-    nl.run_netconvert(build_dir, net_gz, [
-        "--node-files", f"{NAME}.nod.xml", "--edge-files", f"{NAME}.edg.xml",
+    net_gz = nl.build_plain_net(build_dir, HERE, NAME, nodes, edges, [
         "--no-turnarounds.except-deadend", "true", "--geometry.remove", "false",
         "--tls.default-type", "static", "--junctions.corner-detail", "5",
     ])

@@ -43,7 +43,7 @@ from vehicle_model.params import HybridTruck
 from vehicle_model.simulate import _summary, pack_parameters, run_batch_raw, simulate
 
 __all__ = ["MissionResult", "simulate_mission", "simulate_mission_many", "charging_time_s",
-           "leg_delta_soc", "mission_nodes_frame"]
+           "leg_delta_soc"]
 
 #: summary fields of the kernel that add up over legs
 _ADDITIVE = [K.S_TIME_ON_ROAD_S, K.S_DISTANCE_DRIVEN_M, K.S_FUEL_KG, K.S_FUEL_ENERGY_J,
@@ -432,11 +432,3 @@ def _join_traces(legs, bounds, step, node_rows):
             tr = tr.iloc[:-1]          # the next leg starts at this point
         frames.append(tr)
     return pd.concat(frames)
-
-
-def mission_nodes_frame(result: MissionResult, truck: str | None = None) -> pd.DataFrame:
-    """The nodes of a mission as a table (one row per node)."""
-    df = pd.DataFrame(result.summary["nodes"])
-    if truck is not None:
-        df.insert(0, "truck", truck)
-    return df

@@ -19,7 +19,7 @@ References
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Union
 
 import numpy as np
@@ -404,7 +404,3 @@ def kind_of(vehicle) -> str:
         if type(vehicle) is cls:
             return label
     raise InputError(f"not a vehicle: {type(vehicle).__name__}")
-
-
-def field_names(cls) -> list[str]:
-    return [f.name for f in fields(cls)]

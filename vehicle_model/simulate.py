@@ -3,9 +3,12 @@
 All call the same compiled kernel (:mod:`vehicle_model.kernel`):
 ``simulate_many`` evaluates N configurations of one powertrain kind in one
 compiled, parallel call (summaries only, one DataFrame row per vehicle);
-:func:`simulate_many_records` is the same as a list of summary dicts (the
-batch's path: no DataFrame); ``simulate`` is the one-vehicle case and also
-records the trace (a :class:`~vehicle_model.results.SimulationResult`).
+:func:`simulate_many_columns` is the same as columns (one numpy array per
+summary key, built column-wise from the kernel's raw summary array: the
+batch's path), :func:`simulate_many_records` as a list of summary dicts (made
+from those columns, so both give the same numbers); ``simulate`` is the
+one-vehicle case and also records the trace (a
+:class:`~vehicle_model.results.SimulationResult`).
 """
 
 from __future__ import annotations
@@ -26,8 +29,8 @@ from vehicle_model.params import BatteryElectricTruck, ConventionalTruck, Hybrid
 from vehicle_model.results import SimulationResult
 from vehicle_model.road_load import crosswind_fit
 
-__all__ = ["SimulationResult", "simulate", "simulate_many", "simulate_many_records", "pack_parameters",
-           "summary_frame"]
+__all__ = ["SimulationResult", "simulate", "simulate_many", "simulate_many_records", "simulate_many_columns",
+           "summary_columns", "summary_records", "pack_parameters", "summary_frame"]
 
 ENERGY_TERMS = {
     "traction": "traction_j", "braking": "braking_j", "aero": "aero_j", "rolling": "rolling_j",
@@ -173,91 +176,145 @@ OVERSPEED_WARN_MPS = 1.0
 _ENERGY_IDX = tuple((k, _F[v]) for k, v in ENERGY_TERMS.items())
 
 
-def _summaries(vehicles, cycle: OperatingCycle, raw: np.ndarray, socs, masses=None) -> list:
-    """The summary dict of each vehicle (row ``i`` of the kernel's raw output).
+#: summary fields that are None where the kernel's value is NaN (no stall, never empty)
+OPTIONAL_FIELDS = ("stall_distance_m", "battery_empty_distance_m")
+#: the flat energy-term columns of :func:`summary_columns`, in the order of ``energy_breakdown_j``
+ENERGY_COLUMNS = tuple(f"energy_{k}_j" for k in ENERGY_TERMS)
 
-    One pass over the rows as Python floats (``raw.tolist()``); the cycle's
-    constants are read once.
+
+def _attr(vehicles, get):
+    return np.array([get(v) for v in vehicles], dtype=np.float64)
+
+
+def summary_columns(vehicles, cycle: OperatingCycle, raw: np.ndarray, socs, masses=None, *,
+                    stacklevel: int = 2) -> dict:
+    """The summaries of N vehicles of one kind as columns, from the kernel's raw output.
+
+    Parameters
+    ----------
+    vehicles : sequence of vehicles, all of one type
+    cycle : OperatingCycle
+    raw : numpy.ndarray
+        The kernel's (N, N_SUMMARY) output (``kernel.SUMMARY_FIELDS``).
+    socs : sequence
+        Initial SoC per vehicle (None: the pack's ``soc_max``).
+    masses : sequence of float, optional
+        Initial mass per vehicle [kg] (default ``vehicle.mass_kg``).
+
+    Returns
+    -------
+    dict of numpy.ndarray
+        The keys of ``simulate(...).to_dict()`` in its order, ``energy_breakdown_j``
+        flattened into :data:`ENERGY_COLUMNS` (last); one value per vehicle (float64,
+        bool, or object for the names). :data:`OPTIONAL_FIELDS` are NaN where the
+        dict has None. Same arithmetic as the dict, value for value.
     """
-    rows = np.asarray(raw, dtype=np.float64).tolist()
+    raw = np.asarray(raw, dtype=np.float64).reshape(len(vehicles), -1)
+    n = len(vehicles)
+    v0 = vehicles[0]
     if masses is None:
         masses = [v.mass_kg for v in vehicles]
-    cycle_name = cycle.name
-    route_length_m = cycle.length_m
-    isnan = math.isnan
-    i_dist, i_time = _F["distance_driven_m"], _F["time_on_road_s"]
-    i_stalled, i_stall_d = _F["stalled"], _F["stall_distance_m"]
-    i_short, i_fuel = _F["max_speed_shortfall_mps"], _F["fuel_kg"]
-    i_over = _F["max_overspeed_mps"]
-    i_bat, i_reg, i_thr = _F["battery_energy_j"], _F["regenerated_j"], _F["battery_throughput_j"]
-    i_socf, i_socm, i_empty = _F["soc_final"], _F["soc_min"], _F["battery_empty_distance_m"]
-    i_chg, i_below = _F["ice_charging_j"], _F["ice_below_threshold_s"]
-    kinds = {}
-    out_list = []
-    for vehicle, r, soc_initial, mass in zip(vehicles, rows, socs, masses, strict=True):
-        t = type(vehicle)
-        kind = kinds.get(t)
-        if kind is None:
-            kind = kinds[t] = kind_of(vehicle)
-        dist = r[i_dist]
-        km = dist / 1000.0
-        t_road = r[i_time]
-        stall_d = r[i_stall_d]
+
+    def col(name):
+        return np.ascontiguousarray(raw[:, _F[name]])
+
+    dist = col("distance_driven_m")
+    km = dist / 1000.0
+    t_road = col("time_on_road_s")
+    has_km = km > 0
+    with np.errstate(divide="ignore", invalid="ignore"):
         out = {
-            "vehicle": vehicle.name,
-            "kind": kind,
-            "cycle": cycle_name,
+            "vehicle": np.array([v.name for v in vehicles], dtype=object),
+            "kind": np.full(n, kind_of(v0), dtype=object),
+            "cycle": np.full(n, cycle.name, dtype=object),
             "distance_m": dist,
-            "route_length_m": route_length_m,
+            "route_length_m": np.full(n, float(cycle.length_m)),
             "time_on_road_s": t_road,
-            "mean_speed_kmh": 3.6 * dist / t_road if t_road > 0 else 0.0,
-            "mass_initial_kg": mass,
-            "stalled": bool(r[i_stalled]),
-            "stall_distance_m": None if isnan(stall_d) else stall_d,
-            "max_speed_shortfall_mps": r[i_short],
-            "max_overspeed_mps": r[i_over],
+            "mean_speed_kmh": np.where(t_road > 0, 3.6 * dist / t_road, 0.0),
+            "mass_initial_kg": np.asarray(masses, dtype=np.float64),
+            "stalled": col("stalled") != 0.0,
+            "stall_distance_m": col("stall_distance_m"),
+            "max_speed_shortfall_mps": col("max_speed_shortfall_mps"),
+            "max_overspeed_mps": col("max_overspeed_mps"),
         }
-        engine = getattr(vehicle, "engine", None)
-        if engine is not None:
-            fuel_kg = r[i_fuel]
-            fuel_l = fuel_kg / engine.fuel_density_kgpm3 * 1000.0
+        if getattr(v0, "engine", None) is not None:
+            fuel_kg = col("fuel_kg")
+            fuel_l = fuel_kg / _attr(vehicles, lambda v: v.engine.fuel_density_kgpm3) * 1000.0
             out["fuel_kg"] = fuel_kg
             out["fuel_l"] = fuel_l
-            out["fuel_l_per_100km"] = fuel_l / km * 100.0 if km > 0 else 0.0
-            out["co2_kg"] = fuel_kg * engine.fuel_co2_kgpkg
+            out["fuel_l_per_100km"] = np.where(has_km, fuel_l / km * 100.0, 0.0)
+            out["co2_kg"] = fuel_kg * _attr(vehicles, lambda v: v.engine.fuel_co2_kgpkg)
         else:
-            out["fuel_kg"] = 0.0
-            out["fuel_l"] = 0.0
-            out["fuel_l_per_100km"] = 0.0
-            out["co2_kg"] = 0.0
-        drive = getattr(vehicle, "drive", None)
-        if drive is not None:
-            cap = drive.energy_capacity_j
-            soc0 = drive.pack.soc_max if soc_initial is None else float(soc_initial)
-            e_kwh = r[i_bat] / 3.6e6
-            thr = r[i_thr]
-            empty_d = r[i_empty]
+            for k in ("fuel_kg", "fuel_l", "fuel_l_per_100km", "co2_kg"):
+                out[k] = np.zeros(n)
+        if getattr(v0, "drive", None) is not None:
+            cap = _attr(vehicles, lambda v: v.drive.energy_capacity_j)
+            e_kwh = col("battery_energy_j") / 3.6e6
+            thr = col("battery_throughput_j")
             out["electric_energy_kwh"] = e_kwh
-            out["electric_energy_kwh_per_km"] = e_kwh / km if km > 0 else 0.0
-            out["regenerated_energy_kwh"] = r[i_reg] / 3.6e6
-            out["soc_initial"] = soc0
-            out["soc_final"] = r[i_socf]
-            out["soc_min"] = r[i_socm]
-            out["soh_loss"] = soh_loss(thr, 0.0, cap, drive.pack.cycle_life)         # Eq. (33)
+            out["electric_energy_kwh_per_km"] = np.where(has_km, e_kwh / km, 0.0)
+            out["regenerated_energy_kwh"] = col("regenerated_j") / 3.6e6
+            out["soc_initial"] = np.array([v.drive.pack.soc_max if s is None else float(s)
+                                           for v, s in zip(vehicles, socs, strict=True)], dtype=np.float64)
+            out["soc_final"] = col("soc_final")
+            out["soc_min"] = col("soc_min")
+            out["soh_loss"] = soh_loss(thr, 0.0, cap,                                  # Eq. (33)
+                                       _attr(vehicles, lambda v: v.drive.pack.cycle_life))
             out["battery_throughput_kwh"] = thr / 3.6e6
-            out["battery_empty_distance_m"] = None if isnan(empty_d) else empty_d
-            if isinstance(vehicle, HybridTruck):
-                out["ice_charging_kwh"] = r[i_chg] / 3.6e6
-                out["ice_below_threshold_s"] = r[i_below]
-        out["energy_breakdown_j"] = {k: r[j] for k, j in _ENERGY_IDX}
-        out_list.append(out)
-    over = max((r[i_over] for r in rows), default=0.0)
+            out["battery_empty_distance_m"] = col("battery_empty_distance_m")
+            if isinstance(v0, HybridTruck):
+                out["ice_charging_kwh"] = col("ice_charging_j") / 3.6e6
+                out["ice_below_threshold_s"] = col("ice_below_threshold_s")
+    for (_, j), name in zip(_ENERGY_IDX, ENERGY_COLUMNS, strict=True):
+        out[name] = np.ascontiguousarray(raw[:, j])
+    over = float(np.max(out["max_overspeed_mps"])) if n else 0.0
     if over > OVERSPEED_WARN_MPS:
-        warnings.warn(f"{cycle_name}: the brakes (brake_decel_max_mps2, Eq. 5) cannot hold the "
+        warnings.warn(f"{cycle.name}: the brakes (brake_decel_max_mps2, Eq. 5) cannot hold the "
                       "reference speed (a steep downhill, or the reference slowing faster than "
                       "the brakes can): the truck runs faster than the reference, see "
-                      "max_overspeed_mps in the summary", ModelWarning, stacklevel=3)
-    return out_list
+                      "max_overspeed_mps in the summary", ModelWarning, stacklevel=stacklevel + 1)
+    return out
+
+
+def summary_records(columns: dict, tail=(), optional=OPTIONAL_FIELDS, ints=()) -> list:
+    """One summary dict per row of :func:`summary_columns`-style columns.
+
+    The keys in column order, ``energy_breakdown_j`` (from :data:`ENERGY_COLUMNS`)
+    after the columns not named in ``tail`` and before those that are; values as
+    Python numbers; the columns in ``optional`` give None for NaN, those in
+    ``ints`` an int (or None for NaN).
+    """
+    energy = [c for c in ENERGY_COLUMNS if c in columns]
+    terms = [c[len("energy_"):-len("_j")] for c in energy]
+    head = [k for k in columns if k not in energy and k not in tail]
+    tail = [k for k in tail if k in columns]
+    isnan = math.isnan
+
+    def values(k):
+        vals = columns[k].tolist()
+        if k in ints:
+            return [None if isnan(x) else int(x) for x in vals]
+        if k in optional:
+            return [None if isnan(x) else x for x in vals]
+        return vals
+
+    heads = list(zip(*[values(k) for k in head], strict=True))
+    tails = list(zip(*[values(k) for k in tail], strict=True)) if tail else [()] * len(heads)
+    breakdowns = list(zip(*[columns[c].tolist() for c in energy], strict=True)) if energy \
+        else [()] * len(heads)
+    out = []
+    for h, e, t in zip(heads, breakdowns, tails, strict=True):
+        d = dict(zip(head, h, strict=True))
+        d["energy_breakdown_j"] = dict(zip(terms, e, strict=True))
+        d.update(zip(tail, t, strict=True))
+        out.append(d)
+    return out
+
+
+def _summaries(vehicles, cycle: OperatingCycle, raw: np.ndarray, socs, masses=None) -> list:
+    """The summary dict of each vehicle (row ``i`` of the kernel's raw output):
+    :func:`summary_records` of :func:`summary_columns`."""
+    return summary_records(summary_columns(vehicles, cycle, raw, socs, masses, stacklevel=3))
 
 
 def _validate_many(vehicles, cycle, dmass):
@@ -364,11 +421,27 @@ def simulate_many(vehicles, cycle: OperatingCycle, *, soc_initial=None,
 def simulate_many_records(vehicles, cycle: OperatingCycle, *, soc_initial=None,
                           enforce_soc_limits: bool = True, speed_initial_mps: float | None = None) -> list:
     """:func:`simulate_many` as one summary dict per vehicle (``SimulationResult.to_dict()`` of
-    each; no DataFrame is built: the batch's path).
+    each; no DataFrame is built): :func:`summary_records` of :func:`simulate_many_columns`.
 
     Returns
     -------
     list of dict
+    """
+    return summary_records(simulate_many_columns(vehicles, cycle, soc_initial=soc_initial,
+                                                 enforce_soc_limits=enforce_soc_limits,
+                                                 speed_initial_mps=speed_initial_mps, _stacklevel=3))
+
+
+def simulate_many_columns(vehicles, cycle: OperatingCycle, *, soc_initial=None,
+                          enforce_soc_limits: bool = True, speed_initial_mps: float | None = None,
+                          _stacklevel: int = 2) -> dict:
+    """:func:`simulate_many` as columns (the batch's path: no dict, no DataFrame per vehicle).
+
+    Returns
+    -------
+    dict of numpy.ndarray
+        :func:`summary_columns`: one array of N values per summary key (the energy
+        breakdown as ``energy_<term>_j``; NaN where a summary has None).
     """
     vehicles = list(vehicles)
     if not vehicles:
@@ -390,7 +463,7 @@ def simulate_many_records(vehicles, cycle: OperatingCycle, *, soc_initial=None,
     masses = [v.mass_kg for v in vehicles]
     params = _pack_many(vehicles, socs, v0, masses)
     raw = _run_batch_arrays(params, arrays, enforce_soc_limits)
-    return _summaries(vehicles, cycle, raw, socs, masses)
+    return summary_columns(vehicles, cycle, raw, socs, masses, stacklevel=_stacklevel + 1)
 
 
 def _run_batch_arrays(params: np.ndarray, arrays, enforce_soc_limits: bool = True):

@@ -129,26 +129,28 @@ def format_comparison(df) -> str:
     return text
 
 
-def _traffic(args, scenario):
+def _traffic(args, scenario, trace=False):
     """Run the scenario in SUMO (``--traffic replay|coupled``) and put the realised cycles in.
 
-    Returns ``(scenario, comparison)``: the scenario whose trucks drive the
-    cycles SUMO produced (a failed SUMO truck keeps its error; a truck that
-    was broken already is left out of the SUMO run and says so), and the
-    per-truck table against ``--traffic none`` (None for ``none``). The SUMO
-    options the command line overrides are listed on stderr.
+    Returns ``(scenario, comparison, missions)``: the scenario whose trucks
+    drive the cycles SUMO produced (a failed SUMO truck keeps its error; a
+    truck that was broken already is left out of the SUMO run and says so),
+    the per-truck table against ``--traffic none`` (None for ``none``) and
+    truck id -> the traffic mission the table evaluated (with traces if
+    ``trace``; :func:`_evaluate` reuses them). The SUMO options the command
+    line overrides are listed on stderr.
     """
     import shlex
 
     mode = getattr(args, "traffic", "none") or "none"
     if mode == "none":
-        return scenario, None
+        return scenario, None, {}
     from dataclasses import replace
 
     from sumo_bridge.traffic import compare_to_none, run_traffic
 
     if not any(c.error is None for c in scenario.trucks):
-        return scenario, None
+        return scenario, None, {}
     try:
         extra = shlex.split(getattr(args, "sumo_args", None) or "")
     except ValueError as exc:
@@ -173,8 +175,31 @@ def _traffic(args, scenario):
                                               f"{': ' + run.error if run.error else ''}"))
         else:
             trucks.append(replace(case, cycle=run.cycle))
-    comparison = compare_to_none({k: r for k, r in runs.items() if r.status != "error"})
-    return replace(scenario, trucks=tuple(trucks)), comparison
+    comparison = compare_to_none({k: r for k, r in runs.items() if r.status != "error"}, trace=trace)
+    missions = {k: r.mission_traffic for k, r in runs.items() if r.mission_traffic is not None}
+    return replace(scenario, trucks=tuple(trucks)), comparison, missions
+
+
+def _evaluate(scenario, soc_initial, trace, missions) -> list[TruckEvaluation]:
+    """:func:`evaluate_scenario`, each traffic cycle simulated once: a truck whose traffic mission
+    the comparison with ``none`` ran on the same cycle, vehicle and start SoC (with a trace if
+    ``trace``) keeps that result; stops with ``until`` are evaluated again (their dwell
+    iteration is evaluate_scenario's)."""
+    from dataclasses import replace
+
+    def reusable(case):
+        m = missions.get(case.id)
+        soc = soc_initial if soc_initial is not None else case.soc_initial
+        return (m is not None and case.error is None and m.cycle is case.cycle and m.vehicle is case.vehicle
+                and m.vehicle is not None and soc == case.soc_initial and (m.trace is not None or not trace)
+                and not (case.until_s and case.depart_s is not None))
+    keep = {c.id: TruckEvaluation(c, missions[c.id], None) for c in scenario.trucks if reusable(c)}
+    rest = [c for c in scenario.trucks if c.id not in keep]
+    done = {}
+    if rest:
+        evs = evaluate_scenario(replace(scenario, trucks=tuple(rest)), soc_initial=soc_initial, trace=trace)
+        done = {ev.id: ev for ev in evs}
+    return [keep[c.id] if c.id in keep else done[c.id] for c in scenario.trucks]
 
 
 def _run_notes(runs) -> list[str]:
@@ -242,11 +267,11 @@ def run_scenario_evaluate(args) -> int:
     elif seed is None:
         seed = scenario.options.seed
     run = Run(traffic=mode, seed=seed, step_m=args.step, vehicle=args.vehicle, soc_initial=args.soc_initial)
-    scenario, comparison = _traffic(args, scenario)
     # traces only for the outputs that show them (-o, --plot, --html): a table or --json needs
     # the summaries alone (building 300 traces cost more than the SUMO run, docs/traffic.md)
     traces = outdir is not None or plot_dir is not None or getattr(args, "html", None) is not None
-    evaluations = evaluate_scenario(scenario, soc_initial=args.soc_initial, trace=traces)
+    scenario, comparison, missions = _traffic(args, scenario, trace=traces)
+    evaluations = _evaluate(scenario, args.soc_initial, traces, missions)
     failed = [ev for ev in evaluations if not ev.ok]
     status = set_status(args, 1 if failed else 0)
     # the failures first (stderr), so that a closed stdout cannot hide them

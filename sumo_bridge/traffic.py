@@ -124,6 +124,10 @@ class TruckRun:
         Friction-brake energy of the steps braked harder than the driver's
         comfortable rate (forced by SUMO's safe speed), and of all steps, by
         :func:`forced_friction_j` [J] (NaN without a vehicle model).
+    mission_traffic : vehicle_model.mission.MissionResult or None
+        The mission on ``cycle`` with the run's own ``vehicle`` and
+        ``soc_initial``, once :func:`compare_to_none` evaluated it (the CLI
+        reuses it instead of simulating the traffic cycle a second time).
     """
 
     id: str
@@ -157,6 +161,7 @@ class TruckRun:
     resolved_cycle: OperatingCycle | None = None
     friction_forced_j: float = math.nan
     friction_time_j: float = math.nan
+    mission_traffic: object = None
 
     @property
     def ok(self) -> bool:
@@ -379,11 +384,11 @@ def forced_friction_j(run: TruckRun, vehicle=None) -> tuple[float, float]:
 
 # --------------------------------------------------------------------------- evaluation
 def _evaluate(vehicle, cycle, soc_initial, trace=True):
-    """Mission summary and trace (:func:`vehicle_model.mission.simulate_mission`)."""
+    """Mission summary and result (:func:`vehicle_model.mission.simulate_mission`)."""
     from vehicle_model.mission import simulate_mission
 
     res = simulate_mission(vehicle, cycle, soc_initial=soc_initial, trace=trace)
-    return res.to_dict(), res.trace
+    return res.to_dict(), res
 
 
 def _energy_kwh(summary):
@@ -444,14 +449,23 @@ def energy_causes(none: dict, traffic: dict, forced_friction_j: float = 0.0,
     return out
 
 
-def evaluate_run(run: TruckRun, vehicle=None, soc_initial=None) -> dict:
-    """Evaluate one truck with and without traffic (missions without traces).
+def evaluate_run(run: TruckRun, vehicle=None, soc_initial=None, trace: bool = False) -> dict:
+    """Evaluate one truck with and without traffic.
+
+    Parameters
+    ----------
+    run : TruckRun
+    vehicle, soc_initial : optional
+        Override the run's vehicle model / start SoC [-].
+    trace : bool
+        Build the trace of the traffic mission (the ``none`` missions have none).
 
     Returns
     -------
     dict
-        ``none`` and ``traffic`` (mission summaries), ``none_sumo_route`` (the
-        static mission on SUMO's route when it differs, else None),
+        ``none`` and ``traffic`` (mission summaries), ``traffic_result`` (the
+        traffic :class:`~vehicle_model.mission.MissionResult`), ``none_sumo_route``
+        (the static mission on SUMO's route when it differs, else None),
         ``shortfall`` (the model's speed below the realised speed at most:
         ``max_mps``), ``sumo_trip_time_s``.
     """
@@ -462,12 +476,12 @@ def evaluate_run(run: TruckRun, vehicle=None, soc_initial=None) -> dict:
                          "or --vehicle-map)")
     static = run.resolved_cycle if run.resolved_cycle is not None else run.base_cycle
     none, _ = _evaluate(vehicle, static, soc, trace=False)
-    out = {"none": none, "traffic": None, "shortfall": None, "none_sumo_route": None,
+    out = {"none": none, "traffic": None, "traffic_result": None, "shortfall": None, "none_sumo_route": None,
            "sumo_trip_time_s": run.arrival_s - run.depart_s}
     if run.resolved_cycle is not None:
         out["none_sumo_route"], _ = _evaluate(vehicle, run.base_cycle, soc, trace=False)
     if run.ok and run.cycle is not None:
-        traffic, _ = _evaluate(vehicle, run.cycle, soc, trace=False)
+        traffic, out["traffic_result"] = _evaluate(vehicle, run.cycle, soc, trace=trace)
         out["traffic"] = traffic
         out["shortfall"] = {"max_mps": float(traffic.get("max_speed_shortfall_mps") or 0.0)}
     return out
@@ -501,7 +515,8 @@ def _friction(summary):
     return fr / 3.6e6, (fr / br if br > 0 else math.nan)
 
 
-def compare_to_none(runs: dict, vehicles: dict | None = None, soc_initial: dict | None = None):
+def compare_to_none(runs: dict, vehicles: dict | None = None, soc_initial: dict | None = None,
+                    trace: bool = False):
     """Per truck: traffic run vs ``--traffic none`` (energy, time, stops, braking, causes), as a table.
 
     Parameters
@@ -510,6 +525,10 @@ def compare_to_none(runs: dict, vehicles: dict | None = None, soc_initial: dict 
         From :func:`run_traffic`.
     vehicles, soc_initial : dict, optional
         Override the runs' vehicle models / start SoC.
+    trace : bool
+        Build the traffic missions' traces: a run without overrides keeps its
+        mission in ``TruckRun.mission_traffic`` (the CLI's evaluation of the
+        traffic cycle, which then is not simulated again).
 
     Returns
     -------
@@ -531,19 +550,22 @@ def compare_to_none(runs: dict, vehicles: dict | None = None, soc_initial: dict 
     import pandas as pd
 
     with _SerialKernels():
-        rows = [_comparison_row(vid, run, vehicles, soc_initial) for vid, run in runs.items()]
+        rows = [_comparison_row(vid, run, vehicles, soc_initial, trace) for vid, run in runs.items()]
     return pd.DataFrame(rows)
 
 
-def _comparison_row(vid, run, vehicles, soc_initial) -> dict:
+def _comparison_row(vid, run, vehicles, soc_initial, trace=False) -> dict:
     """One row of :func:`compare_to_none`."""
     row = {"truck": vid, "mode": run.mode, "driver": run.driver, "status": run.status,
            "error": run.error}
+    veh, soc = (vehicles or {}).get(vid), (soc_initial or {}).get(vid)
     try:
-        ev = evaluate_run(run, (vehicles or {}).get(vid), (soc_initial or {}).get(vid))
+        ev = evaluate_run(run, veh, soc, trace=trace)
     except InputError as exc:
         row.update(status="error", error=str(exc))
         return row
+    if veh is None and soc is None:
+        run.mission_traffic = ev["traffic_result"]
     n, tr = ev["none"], ev["traffic"]
     fr_n, share_n = _friction(n)
     row.update({
@@ -560,7 +582,6 @@ def _comparison_row(vid, run, vehicles, soc_initial) -> dict:
     if tr is not None:
         e0, e1 = row["energy_none_kwh"], _energy_kwh(tr)
         fr_t, share_t = _friction(tr)
-        veh = (vehicles or {}).get(vid)
         forced_j = (forced_friction_j(run, veh)[0] if veh is not None else run.friction_forced_j)
         causes = energy_causes(n, tr, forced_j, ev["none_sumo_route"])
         row.update({

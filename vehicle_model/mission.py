@@ -33,7 +33,9 @@ Eq. (33) with the driving throughput and the charged energy.
 
 :func:`simulate_mission_many` evaluates N configurations of one powertrain
 kind in one compiled call per leg (:func:`vehicle_model.simulate.simulate_many`'s
-kernel); :func:`simulate_mission` is its one-vehicle case and adds the trace.
+kernel); :func:`simulate_mission_columns` gives the same summaries as columns
+(:mod:`vehicle_model.mission_summary`; the batch's path); :func:`simulate_mission`
+is the one-vehicle case and adds the trace.
 """
 
 from __future__ import annotations
@@ -44,24 +46,16 @@ import numpy as np
 import pandas as pd
 
 from vehicle_model import kernel as K
-from vehicle_model.battery import soh_loss
 from vehicle_model.cycle import OperatingCycle
 from vehicle_model.errors import InputError
+from vehicle_model.mission_summary import NODE_FIELDS, mission_columns, mission_records
 from vehicle_model.params import HybridTruck
 from vehicle_model.results import SimulationResult
-from vehicle_model.simulate import _summary, pack_parameters, run_batch_raw, simulate
+from vehicle_model.simulate import _pack_many, run_batch_raw, simulate
 
-__all__ = ["MissionResult", "simulate_mission", "simulate_mission_many", "charging_time_s",
-           "leg_delta_soc"]
+__all__ = ["MissionResult", "simulate_mission", "simulate_mission_many", "simulate_mission_columns",
+           "charging_time_s", "leg_delta_soc", "NODE_FIELDS"]
 
-#: summary fields of the kernel that add up over legs
-_ADDITIVE = [K.S_TIME_ON_ROAD_S, K.S_DISTANCE_DRIVEN_M, K.S_FUEL_KG, K.S_FUEL_ENERGY_J,
-             K.S_ENGINE_ENERGY_J, K.S_TRACTION_J, K.S_BRAKING_J, K.S_AERO_J, K.S_ROLLING_J,
-             K.S_POTENTIAL_J, K.S_KINETIC_J, K.S_FRICTION_BRAKE_J, K.S_BATTERY_ENERGY_J,
-             K.S_BATTERY_OUT_J, K.S_BATTERY_IN_J, K.S_REGENERATED_J, K.S_ICE_CHARGING_J,
-             K.S_MOTOR_LOSS_J, K.S_BATTERY_LOSS_J, K.S_TRANSMISSION_LOSS_J, K.S_BATTERY_THROUGHPUT_J,
-             K.S_ICE_BELOW_THRESHOLD_S, K.S_ELECTRIC_WHEEL_J, K.S_AUXILIARY_J, K.S_ENGINE_DRAG_J,
-             K.S_DRIVELINE_DRAG_J]
 #: iterations of step 3 (module docstring)
 _MAX_REPLAN = 4
 #: SoC margin added when the charging time is raised in step 3 [-]
@@ -157,7 +151,7 @@ def _plan(vehicles, cycle, soc_initial):
     electric = getattr(v0, "drive", None) is not None
     plug_in = isinstance(v0, HybridTruck)
     socs = soc_initial if isinstance(soc_initial, (list, tuple, np.ndarray)) else [soc_initial] * n
-    params = np.stack([pack_parameters(v, s, 0.0) for v, s in zip(vehicles, socs, strict=True)])
+    params = _pack_many(vehicles, list(socs), 0.0)
     mass0 = params[:, K.P_MASS0].copy()
     payload0 = np.array([v.chassis.payload_kg for v in vehicles])
     cap = params[:, K.P_CAP]
@@ -290,79 +284,31 @@ def _check_payload(vehicles, payload, where, node_id):
                          f"negative ({payload[i]:.0f} kg); check the stops' mass_delta_kg")
 
 
-def _summaries(vehicles, cycle, plan, soc_initial):
-    n = len(vehicles)
-    electric = getattr(vehicles[0], "drive", None) is not None
-    plug_in = isinstance(vehicles[0], HybridTruck)
-    dist = cycle.distance_m
-    agg = np.zeros((n, K.N_SUMMARY))
-    agg[:, K.S_SOC_MIN] = np.inf
-    agg[:, K.S_STALL_DISTANCE_M] = np.nan
-    agg[:, K.S_BATTERY_EMPTY_DISTANCE_M] = np.nan
-    infeasible_leg = np.full(n, -1)
-    infeasible_at = np.full(n, np.nan)
-    for j, (raw, act) in enumerate(zip(plan.raw, plan.active, strict=True)):
-        s0 = dist[plan.bounds[j][0]]
-        a = act[:, None]
-        agg[:, _ADDITIVE] += np.where(a, raw[:, _ADDITIVE], 0.0)
-        agg[:, K.S_SOC_MIN] = np.where(act, np.minimum(agg[:, K.S_SOC_MIN], raw[:, K.S_SOC_MIN]),
-                                       agg[:, K.S_SOC_MIN])
-        agg[:, K.S_SOC_FINAL] = np.where(act, raw[:, K.S_SOC_FINAL], agg[:, K.S_SOC_FINAL])
-        for f in (K.S_MAX_SPEED_SHORTFALL_MPS, K.S_MAX_OVERSPEED_MPS):
-            agg[:, f] = np.where(act, np.maximum(agg[:, f], raw[:, f]), agg[:, f])
-        stall = act & (raw[:, K.S_STALLED] > 0.5)
-        agg[stall, K.S_STALLED] = 1.0
-        agg[stall, K.S_STALL_DISTANCE_M] = s0 + raw[stall, K.S_STALL_DISTANCE_M]
-        emp = act & ~np.isnan(raw[:, K.S_BATTERY_EMPTY_DISTANCE_M]) & np.isnan(
-            agg[:, K.S_BATTERY_EMPTY_DISTANCE_M])
-        agg[emp, K.S_BATTERY_EMPTY_DISTANCE_M] = s0 + raw[emp, K.S_BATTERY_EMPTY_DISTANCE_M]
-        bad = act & (infeasible_leg < 0) & (stall | (emp if (electric and not plug_in) else False))
-        infeasible_leg[bad] = j
-        # the distance where SoC_min is reached, else where the truck stalled
-        empty_at = raw[bad, K.S_BATTERY_EMPTY_DISTANCE_M]
-        infeasible_at[bad] = s0 + np.where(np.isnan(empty_at), raw[bad, K.S_STALL_DISTANCE_M], empty_at)
-    socs = soc_initial if isinstance(soc_initial, (list, tuple, np.ndarray)) else [soc_initial] * n
-    out = []
-    for i, v in enumerate(vehicles):
-        s = _summary(v, cycle, agg[i], socs[i])
-        nodes = []
-        dwell = charge_t = charged = aux_stand = 0.0
-        for r in plan.rows:
-            if not r["alive"][i]:
-                continue
-            nd = r["node"]
-            e_row = {
-                "id": nd.id, "distance_m": float(dist[r["k"]]), "arrival_time_s": float(r["arrival"][i]),
-                "soc_arrival": float(r["soc_arrival"][i]) if electric else None,
-                "charger_power_kw": float(r["p_ch"][i]) / 1e3, "charging_time_s": float(r["t_ch"][i]),
-                "dwell_time_s": float(r["dwell"][i]),
-                "departure_time_s": float(r["arrival"][i] + r["dwell"][i]),
-                "soc_departure": float(r["soc_departure"][i]) if electric else None,
-                "mass_delta_kg": nd.mass_delta_kg, "mass_kg": float(r["mass"][i]),
-            }
-            nodes.append(e_row)
-            dwell += e_row["dwell_time_s"]
-            charge_t += e_row["charging_time_s"]
-            charged += e_row["charging_time_s"] * float(r["p_ch"][i])
-            aux_stand += e_row["dwell_time_s"] * float(r["p_aux"][i])
-        s.update({
-            "trip_time_s": s["time_on_road_s"] + dwell,                              # Eq. (27)
-            "dwell_time_s": dwell,
-            "charging_time_s": charge_t,
-            "feasible": bool(infeasible_leg[i] < 0),
-            "infeasible_leg": None if infeasible_leg[i] < 0 else int(infeasible_leg[i]),
-            "infeasible_distance_m": None if infeasible_leg[i] < 0 else float(infeasible_at[i]),
-            "n_nodes": len(nodes),
-        })
-        if electric:
-            cap = v.drive.energy_capacity_j
-            s["charged_energy_kwh"] = charged / 3.6e6
-            s["standstill_auxiliary_kwh"] = aux_stand / 3.6e6
-            s["soh_loss"] = soh_loss(float(agg[i, K.S_BATTERY_THROUGHPUT_J]), charged, cap,
-                                     v.drive.pack.cycle_life)                          # Eq. (33)
-        s["nodes"] = nodes
-        out.append(s)
-    return out
+def simulate_mission_columns(vehicles, cycle: OperatingCycle, *, soc_initial=None) -> dict:
+    """:func:`simulate_mission_many` as columns (the batch's path: no dict per vehicle).
+
+    Returns
+    -------
+    dict
+        One numpy array of N values per key of ``simulate_mission(...).summary``
+        (as :func:`vehicle_model.simulate.summary_columns`: the energy breakdown as
+        ``energy_<term>_j``; NaN where a summary has None; ``infeasible_leg`` as
+        float, NaN when feasible), and ``nodes``: a dict of flat arrays, one per
+        :data:`NODE_FIELDS` entry (NaN SoC for a truck without a battery) plus
+        ``offsets`` (N + 1): truck ``i``'s nodes are ``offsets[i]:offsets[i + 1]``.
+    """
+    vehicles = _checked(vehicles, cycle)
+    return mission_columns(vehicles, cycle, _plan(vehicles, cycle, soc_initial), soc_initial)
+
+
+def _checked(vehicles, cycle):
+    vehicles = list(vehicles)
+    if not vehicles:
+        raise InputError("simulate_mission_many: no vehicles given")
+    if len({type(v) for v in vehicles}) != 1:
+        raise InputError("simulate_mission_many: all vehicles must be of one powertrain kind")
+    _check_types(vehicles, cycle)
+    return vehicles
 
 
 def simulate_mission_many(vehicles, cycle: OperatingCycle, *, soc_initial=None) -> list[dict]:
@@ -378,16 +324,16 @@ def simulate_mission_many(vehicles, cycle: OperatingCycle, *, soc_initial=None) 
     Returns
     -------
     list of dict
-        One summary per vehicle, as ``simulate_mission(...).summary``.
+        One summary per vehicle, as ``simulate_mission(...).summary``
+        (made from :func:`simulate_mission_columns`: the same numbers).
     """
-    vehicles = list(vehicles)
-    if not vehicles:
-        raise InputError("simulate_mission_many: no vehicles given")
-    if len({type(v) for v in vehicles}) != 1:
-        raise InputError("simulate_mission_many: all vehicles must be of one powertrain kind")
-    _check_types(vehicles, cycle)
-    plan = _plan(vehicles, cycle, soc_initial)
-    return _summaries(vehicles, cycle, plan, soc_initial)
+    vehicles = _checked(vehicles, cycle)
+    return _summaries(vehicles, cycle, _plan(vehicles, cycle, soc_initial), soc_initial)
+
+
+def _summaries(vehicles, cycle, plan, soc_initial) -> list[dict]:
+    electric = getattr(vehicles[0], "drive", None) is not None
+    return mission_records(mission_columns(vehicles, cycle, plan, soc_initial), electric)
 
 
 def simulate_mission(vehicle, cycle: OperatingCycle, *, soc_initial: float | None = None,

@@ -53,10 +53,12 @@ from pathlib import Path
 import numpy as np
 
 from vehicle_model.battery import ServiceLife, battery_replacements
+from vehicle_model.cost_inputs import cost_input_columns, cost_inputs, vehicle_cost_arrays, vehicle_cost_columns
 from vehicle_model.errors import InputError
 
 __all__ = ["CostParameters", "load_costs", "cost_sources", "capital_recovery_factor",
-           "vehicle_cost_columns", "cost_inputs", "tco", "tco_many", "KINDS", "INPUT_COLUMNS",
+           "vehicle_cost_columns", "vehicle_cost_arrays", "cost_inputs", "cost_input_columns", "tco",
+           "tco_many", "KINDS", "INPUT_COLUMNS",
            "ELECTRIC_INPUT_COLUMNS", "OUTPUT_COLUMNS"]
 
 #: powertrain kinds (as ``vehicle_model.params.kind_of``)
@@ -308,76 +310,6 @@ def capital_recovery_factor(interest_rate, years):
     with np.errstate(divide="ignore", invalid="ignore"):
         crf = np.where(i > 0, i / -np.expm1(-n * np.log1p(i)), 1.0 / n)
     return float(crf) if crf.ndim == 0 else crf
-
-
-def vehicle_cost_columns(vehicle) -> dict:
-    """The configuration columns of one vehicle that :func:`tco_many` needs.
-
-    ``kind``, ``engine_power_kw`` (``P_ice,max``), ``motor_power_kw`` (``n_em
-    P_em,max``), ``battery_kwh`` (``n_pack C_pack``), ``battery_soc_window``
-    (``SoC_max - SoC_min``) and ``battery_cycle_life`` (``N_cycle``); 0 where
-    the truck has no such component.
-    """
-    from vehicle_model.params import kind_of
-
-    engine = getattr(vehicle, "engine", None)
-    drive = getattr(vehicle, "drive", None)
-    out = {"kind": kind_of(vehicle),
-           "engine_power_kw": engine.power_max_w / 1e3 if engine is not None else 0.0,
-           "motor_power_kw": 0.0, "battery_kwh": 0.0, "battery_soc_window": 0.0,
-           "battery_cycle_life": 0.0}
-    if drive is not None:
-        pack = drive.pack
-        out.update(motor_power_kw=drive.motor_count * drive.machine.power_max_w / 1e3,
-                   battery_kwh=drive.energy_capacity_j / 3.6e6,
-                   battery_soc_window=pack.soc_max - pack.soc_min,
-                   battery_cycle_life=pack.cycle_life)
-    return out
-
-
-def _summary_dict(summary) -> dict:
-    """The summary dict of a result (``to_dict()``), or the dict itself. A flat summary
-    Series of a plain cycle (no nodes) is read as it is; a mission's lacks the nodes (depot
-    charging) and is refused rather than costed wrongly."""
-    if hasattr(summary, "energy_breakdown") and hasattr(summary, "to_dict"):
-        return summary.to_dict()                      # a SimulationResult / MissionResult
-    if isinstance(summary, dict):
-        return summary
-    if hasattr(summary, "to_dict") and "trip_time_s" not in summary:
-        return summary.to_dict()                      # simulate(...).summary: no nodes
-    raise TypeError("tco/cost_inputs: give the result itself or result.to_dict() (a flat "
-                    f"summary {type(summary).__name__} has no nodes), got {type(summary).__name__}")
-
-
-def cost_inputs(summary: dict, vehicle, costs: CostParameters | None = None) -> dict:
-    """All input columns of :func:`tco_many` for one summary and its vehicle.
-
-    ``summary`` is a result, or its ``to_dict()``, of :func:`~vehicle_model.simulate.simulate` (no nodes:
-    ``trip_time_s = time_on_road_s``, nothing charged) or of
-    :func:`~vehicle_model.mission.simulate_mission`; ``depot_charged_energy_kwh``
-    is the energy put into the packs at the nodes named in
-    ``costs.depot_node_ids`` (``charger_power_kw x charging_time_s`` per node).
-    """
-    costs = load_costs() if costs is None else costs
-    summary = _summary_dict(summary)
-    out = vehicle_cost_columns(vehicle)
-    electric = out["battery_kwh"] > 0
-    try:
-        depot = set(costs.depot_node_ids)
-        depot_kwh = sum(n["charger_power_kw"] * n["charging_time_s"] / 3600.0
-                        for n in summary.get("nodes") or () if n.get("id") in depot)
-        out.update(distance_m=summary["distance_m"],
-                   trip_time_s=summary.get("trip_time_s", summary["time_on_road_s"]),
-                   fuel_l=summary.get("fuel_l", 0.0),
-                   charged_energy_kwh=summary.get("charged_energy_kwh", 0.0) if electric else 0.0,
-                   depot_charged_energy_kwh=depot_kwh if electric else 0.0,
-                   soc_initial=summary["soc_initial"] if electric else 0.0,
-                   soc_final=summary["soc_final"] if electric else 0.0,
-                   soh_loss=summary["soh_loss"] if electric else 0.0)
-    except KeyError as exc:
-        raise InputError(f"cost of {getattr(vehicle, 'name', '?')}: the summary has no "
-                         f"{exc.args[0]!r}") from None
-    return out
 
 
 def _column(columns, name, n, default=None):

@@ -66,22 +66,46 @@ STOP_RAMP_M = 60.0
 _SPEED_MODE_DEFAULT = 31
 
 
-def _coupled_state(run):
-    from sumo_bridge.traffic_run_charging import chargers
-    from vehicle_model import kernel as K
-    from vehicle_model.simulate import pack_parameters
+class _Truck:
+    """The loop's state of one tracked truck (attributes: the loop reads them every step).
 
-    c = run.base_cycle
-    p = pack_parameters(run.vehicle, run.soc_initial, float(c.speed_ref_mps[0]))
-    return {"p": p, "grade": c.grade, "mass": p[K.P_MASS0] + c.mass_delta_profile_kg(),
-            "dist": c.distance_m, "vref": c.speed_ref_mps, "step": c.step_m, "soc": float(p[K.P_SOC0]),
-            "v": float(c.speed_ref_mps[0]), "k": 0, "amax": [], "socs": [], "cmd": [], "chargers": None,
-            "charge_left_s": 0.0, "charge_w": 0.0, "stuck_s": 0.0, "released": False,
-            "init_chargers": lambda: chargers(run, p)}
+    ``rows`` the recorded samples; ``route_id``/``ri_off``/``ri_last`` SUMO's route and
+    the offset of its route index on the cycle's route (:func:`_reroute`); ``after``/
+    ``ramp_end``/``shift`` the stop just served and the reference read after it
+    (:data:`STOP_RAMP_M`); ``dist``/``vref`` the base cycle's grid and reference speed;
+    ``cap`` the last speed cap sent (replay). Coupled: the packed parameters ``p``, the
+    ``grade`` and ``mass`` profiles, the running ``soc``, the speed ``v`` and grid index
+    ``k`` of the step before, the records ``amax``/``socs``/``cmd``, the ``chargers`` of
+    :mod:`sumo_bridge.traffic_run_charging` with ``charge_left_s``/``charge_w``, and the
+    stall counter ``stuck_s``/``released``.
+    """
+
+    __slots__ = ("run", "rows", "route_id", "ri_off", "ri_last", "after", "ramp_end", "shift", "cap",
+                 "dist", "vref", "p", "grade", "mass", "step", "soc", "v", "k", "amax", "socs", "cmd",
+                 "chargers", "charge_left_s", "charge_w", "stuck_s", "released")
+
+    def __init__(self, run, rows, coupled):
+        c = run.base_cycle
+        self.run, self.rows = run, rows
+        self.route_id, self.ri_off, self.ri_last = None, 0, 0
+        self.after, self.shift, self.cap = -1.0, 0.0, -1.0
+        self.ramp_end = self.after + STOP_RAMP_M
+        self.dist, self.vref, self.step = c.distance_m, c.speed_ref_mps, c.step_m
+        self.p = None
+        if coupled:
+            from vehicle_model import kernel as K
+            from vehicle_model.simulate import pack_parameters
+
+            self.p = pack_parameters(run.vehicle, run.soc_initial, float(c.speed_ref_mps[0]))
+            self.grade, self.mass = c.grade, self.p[K.P_MASS0] + c.mass_delta_profile_kg()
+            self.soc, self.v, self.k = float(self.p[K.P_SOC0]), float(c.speed_ref_mps[0]), 0
+            self.amax, self.socs, self.cmd = [], [], []
+            self.chargers, self.charge_left_s, self.charge_w = None, 0.0, 0.0
+            self.stuck_s, self.released = 0.0, False
 
 
 def _drop(ls, vid, active, done):
-    active.discard(vid)
+    active.pop(vid, None)
     done.add(vid)
     try:
         ls.vehicle.unsubscribe(vid)
@@ -100,7 +124,13 @@ def _release(ls, vid):
 
 
 def run_loop(ls, runs, maps, mode, dt, end_s, hold_charging, step_callback=None, stop_early=True):
-    """Step the simulation, drive and record the trucks (module docstring); fills the TruckRuns."""
+    """Step the simulation, drive and record the trucks (module docstring); fills the TruckRuns.
+
+    Per step the subscription results of the active trucks are read once
+    (``vehicle.getAllSubscriptionResults``) and each truck's sample is
+    appended to its record; its driver's command goes to SUMO only when it
+    changed (replay) or every step (coupled).
+    """
     from sumo_bridge.traffic import _find_waits
 
     V = ls
@@ -108,9 +138,8 @@ def run_loop(ls, runs, maps, mode, dt, end_s, hold_charging, step_callback=None,
                 V.VAR_STOPSTATE, V.VAR_ROUTE_ID]
     k_speed, k_lane, k_pos, k_ri, k_dist, k_stop, k_route = sub_vars
     tracked = set(runs)
-    active, done = set(), set()
-    rec = {vid: [] for vid in runs}
-    state = {}
+    active, done = {}, set()             # active: vehicle id -> _Truck
+    trucks = {}
     t = ls.simulation.getTime()
     collisions = 0
     from sumo_bridge.traffic_run import STALL_RELEASE_S
@@ -121,7 +150,9 @@ def run_loop(ls, runs, maps, mode, dt, end_s, hold_charging, step_callback=None,
     consts = (ACCEL_COMFORT_MPS2, STALL_RELEASE_S)
     coupled = mode == "coupled"
     get_res = ls.vehicle.getAllSubscriptionResults
+    set_max_speed = ls.vehicle.setMaxSpeed
     sim = ls.simulation
+    creep, cap_change = SPEED_CREEP_MPS, CAP_CHANGE_MPS
     while True:
         if end_s is not None and t >= end_s - 1e-9:
             break
@@ -138,16 +169,14 @@ def run_loop(ls, runs, maps, mode, dt, end_s, hold_charging, step_callback=None,
             if vid in tracked and vid not in done:
                 run = runs[vid]
                 _depart(ls, vid, run, maps, sub_vars, t)
-                active.add(vid)
-                state[vid] = _coupled_state(run) if mode == "coupled" else {"cap": -1.0}
-                state[vid].update(after=-1.0, shift=0.0, route_id=None, ri_off=0, ri_last=0)
+                active[vid] = trucks[vid] = _Truck(run, [], coupled)
                 if run.driver == "model":
                     _drive_like_model(ls, vid, run, mode)
         if not active:
             continue
         arrived = sim.getArrivedIDList()
         if arrived:
-            for vid in set(arrived) & active:
+            for vid in [v for v in arrived if v in active]:
                 runs[vid].arrival_s = t
                 _drop(ls, vid, active, done)
         for vid in sim.getStartingTeleportIDList():
@@ -161,39 +190,43 @@ def run_loop(ls, runs, maps, mode, dt, end_s, hold_charging, step_callback=None,
         if not active:
             continue
         res = get_res()
-        for vid in list(active):
-            r = res.get(vid)
-            if not r:
+        seen = 0
+        for vid, r in res.items():
+            tk = active.get(vid)
+            if tk is None:
+                continue                      # another subscription (a step callback's)
+            seen += 1
+            d, stop = r[k_dist], r[k_stop]
+            if r[k_route] != tk.route_id:
+                if tk.route_id is not None:           # SUMO rerouted the truck en route
+                    _reroute(ls, vid, tk, maps, int(r[k_ri]), d, t, coupled)
+                tk.route_id = r[k_route]
+            ri = r[k_ri] + tk.ri_off
+            tk.ri_last = ri
+            v = r[k_speed]
+            tk.rows.append((t, v, r[k_lane], r[k_pos], ri, d, stop))
+            if stop & 1:
+                tk.after = _served_node(tk.run.base_cycle, d)
+                tk.shift = max(tk.after - d, 0.0)
+                tk.ramp_end = tk.after + STOP_RAMP_M
+            d_eff = d + tk.shift if d < tk.ramp_end else d
+            if coupled:
+                if not tk.released:
+                    _couple(ls, tk, v, d_eff, bool(stop & 1), dt, hold_charging, coupled_command,
+                            charge_at_stop, consts)
+            elif tk.run.driver == "model":
+                cap = speed_cap_mps(tk.dist, tk.vref, d_eff, v, dt, creep)
+                if abs(cap - tk.cap) > cap_change:
+                    set_max_speed(vid, cap)
+                    tk.cap = cap
+        if seen < len(active):                # gone without arriving or teleporting
+            for vid in [v for v in active if v not in res]:
                 run = runs[vid]
                 run.status, run.error = "removed", f"removed from the simulation at t={t:.0f} s"
                 _drop(ls, vid, active, done)
-                continue
-            v, d, stop = r[k_speed], r[k_dist], r[k_stop]
-            run = runs[vid]
-            st = state[vid]
-            if r[k_route] != st["route_id"]:
-                if st["route_id"] is not None:         # SUMO rerouted the truck en route
-                    _reroute(ls, vid, run, maps, st, int(r[k_ri]), d, t, coupled)
-                st["route_id"] = r[k_route]
-            ri = r[k_ri] + st["ri_off"]
-            st["ri_last"] = ri
-            rec[vid].append((t, v, r[k_lane], r[k_pos], ri, d, stop))
-            if stop & 1:
-                st["after"] = _served_node(run.base_cycle, d)
-                st["shift"] = max(st["after"] - d, 0.0)
-            d_eff = d + st["shift"] if d < st["after"] + STOP_RAMP_M else d
-            if coupled:
-                if not st["released"]:
-                    _couple(ls, run, st, v, d_eff, bool(stop & 1), dt, hold_charging, coupled_command,
-                            charge_at_stop, consts)
-            elif run.driver == "model":
-                cap = speed_cap_mps(run.base_cycle.distance_m, run.base_cycle.speed_ref_mps, d_eff, v, dt,
-                                    SPEED_CREEP_MPS)
-                if abs(cap - st["cap"]) > CAP_CHANGE_MPS:
-                    ls.vehicle.setMaxSpeed(vid, cap)
-                    st["cap"] = cap
     for vid, run in runs.items():
-        _finish(run, rec[vid], maps[vid], state.get(vid) if mode == "coupled" else None, collisions, dt,
+        tk = trucks.get(vid)
+        _finish(run, tk.rows if tk is not None else [], maps[vid], tk if coupled else None, collisions, dt,
                 _find_waits)
 
 
@@ -212,10 +245,12 @@ def _served_node(cycle, d_m) -> float:
     return best if best > d_m else -1.0
 
 
-def _reroute(ls, vid, run, maps, st, ri_new, d, t, coupled):
+
+def _reroute(ls, vid, tk, maps, ri_new, d, t, coupled):
     """Follow a route SUMO changed en route (rerouting device, TraCI): the cycle becomes the
     edges driven so far plus the new route from the current edge, and the recorded route
-    indices count along that whole route (``st["ri_off"]``)."""
+    indices count along that whole route (``tk.ri_off``)."""
+    run = tk.run
     m = maps[vid]
     try:
         new = tuple(e for e in ls.vehicle.getRoute(vid) if not e.startswith(":"))
@@ -226,12 +261,12 @@ def _reroute(ls, vid, run, maps, st, ri_new, d, t, coupled):
     ri_new = min(max(ri_new, 0), len(new) - 1)
     cur = new[ri_new]
     old = m.edges
-    here = min(st["ri_last"], len(old) - 1)
+    here = min(tk.ri_last, len(old) - 1)
     ahead = [j for j in range(here, len(old)) if old[j] == cur]
     back = [j for j in range(here, -1, -1) if old[j] == cur]
     j = ahead[0] if ahead else back[0] if back else here + 1
     full = old[:j] + new[ri_new:]
-    st["ri_off"] = j - ri_new
+    tk.ri_off = j - ri_new
     if full == old:
         return
     try:
@@ -239,18 +274,18 @@ def _reroute(ls, vid, run, maps, st, ri_new, d, t, coupled):
     except Exception as exc:  # noqa: BLE001 - keep the route driven so far
         run.notes.append(f"SUMO rerouted the truck at t={t:.0f} s, but the new route could not be "
                          f"walked ({exc}); the cycle keeps the previous route")
-        st["ri_off"] = 0
+        tk.ri_off = 0
         return
     maps[vid].rebuild = m.rebuild
     run.notes.append(f"SUMO rerouted the truck en route (t={t:.0f} s, {d:.0f} m driven); the cycle "
                      f"follows the route driven ({len(full)} edges)")
-    if coupled and "dist" in st:
-        c = run.base_cycle
+    c = run.base_cycle
+    tk.dist, tk.vref = c.distance_m, c.speed_ref_mps
+    if coupled:
         from vehicle_model import kernel as K
 
-        st.update(dist=c.distance_m, vref=c.speed_ref_mps, grade=c.grade,
-                  mass=st["p"][K.P_MASS0] + c.mass_delta_profile_kg(),
-                  k=max(int(np.searchsorted(c.distance_m, d, side="right")) - 1, 0))
+        tk.grade, tk.mass = c.grade, tk.p[K.P_MASS0] + c.mass_delta_profile_kg()
+        tk.k = max(int(np.searchsorted(c.distance_m, d, side="right")) - 1, 0)
 
 
 def _drive_like_model(ls, vid, run, mode):
@@ -286,20 +321,23 @@ def _depart(ls, vid, run, maps, sub_vars, t):
             run.notes.append(f"SUMO's route could not be walked ({exc}); kept the resolved one")
 
 
-def _couple(ls, run, st, v, d, at_stop, dt, hold_charging, coupled_command, charge_at_stop, consts):
+def _couple(ls, tk, v, d, at_stop, dt, hold_charging, coupled_command, charge_at_stop, consts):
     """One coupled step of one truck: running SoC, charging, the model driver's speed command."""
+    run = tk.run
     accel_comfort, stall_release_s = consts
-    if st["chargers"] is None:
-        st["chargers"] = st["init_chargers"]() if hold_charging else []
-    v_cmd, a, soc, k = coupled_command(st["p"], st["dist"], st["vref"], st["grade"], st["mass"], d, v,
-                                       st["v"], st["soc"], st["k"], dt, accel_comfort, SPEED_CREEP_MPS)
-    st["soc"] = soc
-    if at_stop and st["chargers"] and v < 0.1:
-        charge_at_stop(ls, run, st, d, dt)
+    if tk.chargers is None:
+        from sumo_bridge.traffic_run_charging import chargers
+
+        tk.chargers = chargers(run, tk.p) if hold_charging else []
+    v_cmd, a, soc, k = coupled_command(tk.p, tk.dist, tk.vref, tk.grade, tk.mass, d, v, tk.v, tk.soc, tk.k, dt,
+                                       accel_comfort, SPEED_CREEP_MPS)
+    tk.soc = soc
+    if at_stop and tk.chargers and v < 0.1:
+        charge_at_stop(ls, run, tk, d, dt)
     if v < 0.1 and a <= 1e-6 and not at_stop:
-        st["stuck_s"] += dt
-        if st["stuck_s"] >= stall_release_s:
-            st["released"] = True
+        tk.stuck_s += dt
+        if tk.stuck_s >= stall_release_s:
+            tk.released = True
             run.notes.append(f"stalled at {d:.0f} m (t={ls.simulation.getTime():.0f} s): the powertrain "
                              "cannot move the truck there; released to SUMO's driver so that the lane "
                              "does not jam")
@@ -307,16 +345,16 @@ def _couple(ls, run, st, v, d, at_stop, dt, hold_charging, coupled_command, char
             _release(ls, run.id)
             return
     else:
-        st["stuck_s"] = 0.0
+        tk.stuck_s = 0.0
     if run.driver == "model":
         ls.vehicle.setSpeed(run.id, v_cmd)               # acts on the next step: min(command, safe)
     else:                                                # SUMO's driver, bounded by the powertrain
         ls.vehicle.setMaxSpeed(run.id, max(v + a * dt, 1e-3))
-    st["v"] = v
-    st["k"] = k
-    st["amax"].append(a)
-    st["socs"].append(soc)
-    st["cmd"].append(v_cmd)
+    tk.v = v
+    tk.k = k
+    tk.amax.append(a)
+    tk.socs.append(soc)
+    tk.cmd.append(v_cmd)
 
 
 def _route_distances(m, lanes, route_index, pos):
@@ -335,7 +373,9 @@ def _route_distances(m, lanes, route_index, pos):
     return np.clip(d, 0.0, m.length_m)
 
 
-def _finish(run, rows, m, st, collisions, dt, find_waits):
+
+def _finish(run, rows, m, tk, collisions, dt, find_waits):
+    """The truck's record as arrays on the route's distance grid, and its final status."""
     run.collisions = collisions
     if rows:
         t, v, lane, pos, ri, odo, stop = zip(*rows, strict=True)
@@ -347,13 +387,13 @@ def _finish(run, rows, m, st, collisions, dt, find_waits):
         run.distance_m = np.maximum.accumulate(dist)
         run.odometer_m = np.array(odo, dtype=np.float64)
         run.stopped = (np.array(stop, dtype=np.int64) & 1).astype(bool)
-    if st is not None:
-        n = len(st["amax"])
+    if tk is not None:
+        n = len(tk.amax)
         pad = [math.nan] * (len(rows) - n)
-        run.accel_max_mps2 = np.array(st["amax"] + pad)
-        run.soc = np.array(st["socs"] + pad)
-        run.speed_command_mps = np.array(st["cmd"] + pad)
-        if st["released"] and run.status == "ok":
+        run.accel_max_mps2 = np.array(tk.amax + pad)
+        run.soc = np.array(tk.socs + pad)
+        run.speed_command_mps = np.array(tk.cmd + pad)
+        if tk.released and run.status == "ok":
             run.status = "stalled"
             run.error = run.notes[-1] if run.notes else "stalled"
             return

@@ -29,23 +29,23 @@ def charge_at_stop(ls, run, st, distance_m, dt):
     from vehicle_model import kernel as K
     from vehicle_model.mission import charging_time_s
 
-    p = st["p"]
-    tol = max(30.0, 3.0 * st["step"])
-    for ch in st["chargers"]:
+    p = st.p
+    tol = max(30.0, 3.0 * st.step)
+    for ch in st.chargers:
         node = ch["node"]
         if ch["done"] or abs(distance_m - node.distance_m) > tol:
             continue
         ch["done"] = True
-        t_ch = charging_time_s(st["soc"], ch["dsoc_next"], p[K.P_SOC_MIN], p[K.P_SOC_MAX], p[K.P_CAP],
+        t_ch = charging_time_s(st.soc, ch["dsoc_next"], p[K.P_SOC_MIN], p[K.P_SOC_MAX], p[K.P_CAP],
                                ch["p_ch"], node.loading_time_s, node.service_time_s)
         need = max(node.loading_time_s, node.service_time_s, t_ch)
         stops = ls.vehicle.getStops(run.id, 1)
         if stops and need > stops[0].duration:
             ls.vehicle.setStopParameter(run.id, 0, "duration", repr(float(need)))
         run.stop_durations_s[node.id] = need
-        st["charge_left_s"], st["charge_w"] = t_ch, ch["p_ch"]
+        st.charge_left_s, st.charge_w = t_ch, ch["p_ch"]
         break
-    if st["charge_left_s"] > 0.0:
-        h = min(dt, st["charge_left_s"])
-        st["soc"] = min(st["soc"] + st["charge_w"] * h / p[K.P_CAP], p[K.P_SOC_MAX])      # Eq. (20)
-        st["charge_left_s"] -= h
+    if st.charge_left_s > 0.0:
+        h = min(dt, st.charge_left_s)
+        st.soc = min(st.soc + st.charge_w * h / p[K.P_CAP], p[K.P_SOC_MAX])      # Eq. (20)
+        st.charge_left_s -= h

@@ -149,6 +149,8 @@ def clear_network_cache() -> None:
     """Forget the networks read by :func:`load_network` in this process (not the disk cache)."""
     _NET_CACHE.clear()
     _FROM_SUMOLIB.clear()
+    _WALKS.clear()
+    _LANE_POINTS.clear()
 
 
 def _as_net(net_or_path) -> CompactNet:
@@ -358,8 +360,29 @@ def _pick_lane(net, edge, start_index, next_edge, vclass):
     return min(lanes, key=lambda ln: (abs(net.lane_index(ln) - start_index), net.lane_index(ln)))
 
 
+#: the lane shapes of :func:`_lane_points` by network (the routes of a scenario share most
+#: lanes: 300 routes on a 10 x 10 grid visit 6,252 lanes, far fewer distinct ones)
+_LANE_POINTS: dict = {}
+
+
 def _lane_points(net, lane):
-    """3-D shape of a lane and the lane position of each point [m]."""
+    """3-D shape of a lane and the lane position of each point [m] (read-only arrays, memoised
+    per network object)."""
+    hit = _LANE_POINTS.get(id(net))
+    if hit is None or hit[0] is not net:
+        if len(_LANE_POINTS) >= 4:
+            _LANE_POINTS.pop(next(iter(_LANE_POINTS)))
+        hit = _LANE_POINTS[id(net)] = (net, {})
+    lanes = hit[1]
+    out = lanes.get(lane)
+    if out is None:
+        out = lanes[lane] = _lane_points_uncached(net, lane)
+        for a in out:
+            a.flags.writeable = False
+    return out
+
+
+def _lane_points_uncached(net, lane):
     pts = net.lane_shape(lane)
     seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
     keep = np.concatenate([[True], seg > 1e-9])

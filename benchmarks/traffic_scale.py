@@ -1,6 +1,7 @@
 """Traffic modes at scale: ``truck-energy evaluate --traffic replay|coupled`` against a plain ``sumo`` run.
 
     PYTHONPATH=. python benchmarks/traffic_scale.py [--cars 3000] [--trucks 300] [--grid 10] [--dir DIR]
+        [--repeat N] [--against TREE]
 
 A generated scenario: ``netgenerate --grid`` (``--grid`` x ``--grid`` junctions,
 200 m apart, two lanes, traffic lights), SUMO's own ``randomTrips.py`` for
@@ -14,6 +15,10 @@ comparison with ``none``, the tables):
 * ``truck-energy evaluate -c grid.sumocfg --traffic none | replay | coupled``.
 
 The ratios replay / sumo and coupled / sumo are the issue-13 targets (<= 1.2, <= 1.5).
+``--repeat N`` times each command N times in interleaved rounds (the best counts);
+``--against TREE`` (another checkout, e.g. ``git archive <commit> | tar -x -C TREE``)
+times its ``truck-energy`` commands in the same rounds, for a before/after on a shared
+machine. The load average is printed before and after (other processes share the cores).
 """
 
 from __future__ import annotations
@@ -118,42 +123,54 @@ def main():
     ap.add_argument("--cars", type=int, default=3000)
     ap.add_argument("--trucks", type=int, default=300)
     ap.add_argument("--dir", default=None, help="scenario folder (default: a temporary one)")
-    ap.add_argument("--repeat", type=int, default=1, help="timed runs of each command (the best counts)")
+    ap.add_argument("--repeat", type=int, default=1, help="timed rounds of each command (the best counts)")
+    ap.add_argument("--against", default=None, help="another checkout whose truck-energy is timed alongside")
     args = ap.parse_args()
     from sumolib import checkBinary
 
     folder = Path(args.dir) if args.dir else Path(tempfile.mkdtemp(prefix="traffic-scale-"))
     cfg = build(folder, args.grid, args.cars, args.trucks)
-    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    trees = {"": ROOT}
+    if args.against is not None:
+        trees = {" (this)": ROOT, " (against)": Path(args.against).resolve()}
+    envs = {k: dict(os.environ, PYTHONPATH=str(t) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+            for k, t in trees.items()}
     te = [sys.executable, "-m", "sumo_bridge.cli", "evaluate", "-c", cfg.name, "--json"]
-    # warm up (numba caches, the network cache)
-    _run([*te, "--traffic", "coupled", "--sumo-args", "--end 300"], folder, env=env)
+    for env in envs.values():      # warm up (numba caches, the network cache)
+        _run([*te, "--traffic", "coupled", "--sumo-args", "--end 300"], folder, env=env)
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"python {platform.python_version()}; scenario {folder} ({args.grid}x{args.grid} grid, "
-          f"{args.cars} cars, {args.trucks} trucks)")
+          f"{args.cars} cars, {args.trucks} trucks); load average {_load()}")
     times, ends = {}, {}
-    for mode in ("none", "replay", "coupled"):
-        best = None
-        for _ in range(args.repeat):
-            t, res = _wall([*te, "--traffic", mode], folder, env=env)
-            best = t if best is None else min(best, t)
-        times[mode] = best
-        if mode != "none":
-            ends[mode] = _end_time(res.stdout)
-    rows = []
+    for _ in range(args.repeat):                       # interleaved rounds: the load hits all alike
+        for mode in ("none", "replay", "coupled"):
+            for tag, env in envs.items():
+                t, res = _wall([*te, "--traffic", mode], folder, env=env)
+                times[mode, tag] = min(t, times.get((mode, tag), t))
+                if mode != "none":
+                    ends[mode] = _end_time(res.stdout)
+        for mode in ("replay", "coupled"):
+            t, _res = _wall([checkBinary("sumo"), "-c", cfg.name, "--end", f"{ends[mode]:g}", "--no-step-log",
+                             "true", "--duration-log.disable", "true"], folder)
+            times[mode, "sumo"] = min(t, times.get((mode, "sumo"), t))
+    print(f"{'run':40} {'end s':>7} {'wall s':>8} {'ratio':>6}")
+    for tag in envs:
+        print(f"{'truck-energy --traffic none' + tag:40} {'-':>7} {times['none', tag]:8.2f} {'-':>6}")
     for mode in ("replay", "coupled"):
-        end = ends[mode]
-        best = None
-        for _ in range(args.repeat):
-            t, _res = _wall([checkBinary("sumo"), "-c", cfg.name, "--end", f"{end:g}", "--no-step-log", "true",
-                             "--duration-log.disable", "true"], folder)
-            best = t if best is None else min(best, t)
-        rows.append((mode, end, best, times[mode]))
-    print(f"{'run':28} {'end s':>7} {'wall s':>8} {'ratio':>6}")
-    print(f"{'truck-energy --traffic none':28} {'-':>7} {times['none']:8.2f} {'-':>6}")
-    for mode, end, t_sumo, t_mode in rows:
-        print(f"{'sumo -c (same end)':28} {end:7.0f} {t_sumo:8.2f} {'1.00':>6}")
-        print(f"{'truck-energy --traffic ' + mode:28} {end:7.0f} {t_mode:8.2f} {t_mode / t_sumo:6.2f}")
+        t_sumo = times[mode, "sumo"]
+        print(f"{'sumo -c (same end)':40} {ends[mode]:7.0f} {t_sumo:8.2f} {'1.00':>6}")
+        for tag in envs:
+            t_mode = times[mode, tag]
+            print(f"{'truck-energy --traffic ' + mode + tag:40} {ends[mode]:7.0f} {t_mode:8.2f} "
+                  f"{t_mode / t_sumo:6.2f}")
+    print(f"load average {_load()}")
+
+
+def _load() -> str:
+    try:
+        return " ".join(f"{x:.2f}" for x in os.getloadavg())
+    except OSError:
+        return "-"
 
 
 def _end_time(stdout: str) -> float:

@@ -398,11 +398,12 @@ def _newton(w, nover, L, vt, ds, inv2ds, ICE, EL):
 def _phase_c(w, L, ds, inv2ds, vt, enforce_soc, ICE, EL, MIXED, TRAC):
     """Phase C: split of F (Eq. 8), engine and fuel, electric chain, SoC, accumulations.
 
-    ``TRAC`` (a constant of the caller): no lane of the block brakes on this segment
-    (every force ``F >= 0``), which is most segments, since a block's lanes share the cycle.
-    Then the split, the engine side's share of braking, the engine drag and the friction
-    brake are identities (the same values as the general code gives for ``F >= 0``, without
-    computing them), and where the fuel floor lies inside the segment's power range the
+    ``TRAC`` (a constant of the caller; conventional or battery-electric blocks): no lane of
+    the block brakes on this segment (every force ``F >= 0``), which is most segments, since
+    a block's lanes share the cycle. Then the split, regeneration, the engine side's share
+    of braking, the engine drag, the friction brake and the charge into the packs are
+    identities (the values the general code gives for ``F >= 0``, without computing them);
+    conventional: where the fuel floor lies inside the segment's power range the
     exact integral (:func:`_step.engine_fuel_power`, a division) is left to the fix-up
     with the lanes whose Fig. 1 segment changed. Returns ``(nseg, nempty)``: the lanes to
     fix up.
@@ -426,14 +427,15 @@ def _phase_c(w, L, ds, inv2ds, vt, enforce_soc, ICE, EL, MIXED, TRAC):
         fel_min = 0.0
         ft2 = 0.0
         pw2 = 0.0
-        if EL:
+        if EL and not TRAC:
             fm = S.regen_force_min(w[C_FT_EL_REGEN, l], w[C_PW_EL_MIN, l], rv)
             fel_min = fm if ((w[X_REGEN_OK, l] > 0.5) & ((f < 0.0) | hybrid)) else 0.0
             ft2 = w[X_FT2, l]
             pw2 = w[X_PW2, l]
         if TRAC:
-            f_el = 0.0          # (a conventional block: split_force's values for F >= 0)
-            f_ice = f
+            # (a conventional or battery-electric block: split_force's values for F >= 0)
+            f_el = f if EL else 0.0
+            f_ice = 0.0 if EL else f
             f_fric = 0.0
         else:
             f_el, f_ice, f_fric = S.split_force(f, vbar, rv, fel_min, ft2, pw2, hybrid, he,
@@ -498,7 +500,9 @@ def _phase_c(w, L, ds, inv2ds, vt, enforce_soc, ICE, EL, MIXED, TRAC):
             empty = w[X_EMPTY, l]
             smin = w[A_SOC_MIN, l]
             p_elw = f_el * vbar
-            pm = S.motor_power(p_elw, w[C_ETA_EL, l], w[C_INV_ETA_EL, l])
+            # (traction: P_w >= 0, motor_power's first case)
+            pm = (p_elw * w[C_INV_ETA_EL, l] if TRAC else
+                  S.motor_power(p_elw, w[C_ETA_EL, l], w[C_INV_ETA_EL, l]))
             x, p_bat = S.battery_power_aux(pm, kappa, beta, w[C_AUX_EL, l])
             d_motor = S.motor_loss(pm, kappa) * dt
             d_bloss = S.pack_loss(x, beta) * dt
@@ -523,7 +527,9 @@ def _phase_c(w, L, ds, inv2ds, vt, enforce_soc, ICE, EL, MIXED, TRAC):
                 w[A_BAT_LOSS, l] += d_bloss
                 w[A_TRANS_LOSS, l] += d_trans
                 w[A_BAT_OUT, l] += d_out
-                w[A_BAT_IN, l] -= d_in
+                if not TRAC:
+                    # (traction: P_bat = X + beta X^2 >= 0, X >= P_aux >= 0 (validated): none in)
+                    w[A_BAT_IN, l] -= d_in
                 # (regenerated = battery in, no ICE charging, throughput: in the finish)
                 soc_n = soc_new
             # the battery runs empty (once per lane): its distance in the fix-up below
@@ -679,7 +685,7 @@ def _block(params, i0, nl, L, s, v_ref, sin_t, cos_t, dmass, enforce_soc, out, I
                 if ndone == L:
                     return
         # ---------- phase C: split of F (Eq. 8), engine and fuel, electric chain, accumulations
-        if ICE and (not EL) and (not MIXED) and nneg == 0:
+        if (not (ICE and EL)) and (not MIXED) and nneg == 0:
             nseg, nempty = _phase_c(w, L, ds, inv2ds, vt, enforce_soc, ICE, EL, MIXED, True)
         else:
             nseg, nempty = _phase_c(w, L, ds, inv2ds, vt, enforce_soc, ICE, EL, MIXED, False)

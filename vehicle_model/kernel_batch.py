@@ -800,8 +800,9 @@ def run_batch_fast(params, s, v_ref, sin_t, cos_t, dmass, enforce_soc, lanes=LAN
     """
     params = np.ascontiguousarray(params, dtype=np.float64)
     if params.shape[0] < 3 and lanes == LANES:
-        # one or two vehicles: the scalar run_one per vehicle is cheaper than a padded block
-        return K.run_batch(params, s, v_ref, sin_t, cos_t, dmass, bool(enforce_soc))
+        # one or two vehicles: the scalar run_one per vehicle (on this thread) is cheaper
+        # than a padded block
+        return K.run_batch_serial(params, s, v_ref, sin_t, cos_t, dmass, bool(enforce_soc))
     if not 1 <= lanes <= LMAX:
         raise ValueError(f"lanes must be within 1 .. {LMAX}")
     nv = params.shape[0]

@@ -297,21 +297,10 @@ def simulate_mission_columns(vehicles, cycle: OperatingCycle, *, soc_initial=Non
         :data:`NODE_FIELDS` entry (NaN SoC for a truck without a battery) plus
         ``offsets`` (N + 1): truck ``i``'s nodes are ``offsets[i]:offsets[i + 1]``.
     """
-    vehicles = _checked(vehicles, cycle)
-    return mission_columns(vehicles, cycle, _plan(vehicles, cycle, soc_initial), soc_initial)
+    return simulate_mission_many(vehicles, cycle, soc_initial=soc_initial, as_columns=True)
 
 
-def _checked(vehicles, cycle):
-    vehicles = list(vehicles)
-    if not vehicles:
-        raise InputError("simulate_mission_many: no vehicles given")
-    if len({type(v) for v in vehicles}) != 1:
-        raise InputError("simulate_mission_many: all vehicles must be of one powertrain kind")
-    _check_types(vehicles, cycle)
-    return vehicles
-
-
-def simulate_mission_many(vehicles, cycle: OperatingCycle, *, soc_initial=None) -> list[dict]:
+def simulate_mission_many(vehicles, cycle: OperatingCycle, *, soc_initial=None, as_columns: bool = False):
     """Missions of N configurations of one powertrain kind, one compiled call per leg.
 
     Parameters
@@ -320,15 +309,25 @@ def simulate_mission_many(vehicles, cycle: OperatingCycle, *, soc_initial=None) 
     cycle : OperatingCycle with nodes
     soc_initial : float or sequence, optional
         SoC at departure per vehicle (default each pack's ``soc_max``).
+    as_columns : bool
+        Return the summaries as columns (:func:`simulate_mission_columns`).
 
     Returns
     -------
     list of dict
-        One summary per vehicle, as ``simulate_mission(...).summary``
-        (made from :func:`simulate_mission_columns`: the same numbers).
+        One summary per vehicle, as ``simulate_mission(...).summary`` (made from
+        the columns: the same numbers).
     """
-    vehicles = _checked(vehicles, cycle)
-    return _summaries(vehicles, cycle, _plan(vehicles, cycle, soc_initial), soc_initial)
+    vehicles = list(vehicles)
+    if not vehicles:
+        raise InputError("simulate_mission_many: no vehicles given")
+    if len({type(v) for v in vehicles}) != 1:
+        raise InputError("simulate_mission_many: all vehicles must be of one powertrain kind")
+    _check_types(vehicles, cycle)
+    plan = _plan(vehicles, cycle, soc_initial)
+    if as_columns:
+        return mission_columns(vehicles, cycle, plan, soc_initial)
+    return _summaries(vehicles, cycle, plan, soc_initial)
 
 
 def _summaries(vehicles, cycle, plan, soc_initial) -> list[dict]:

@@ -26,6 +26,7 @@ the parts written before stay valid.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -39,7 +40,8 @@ from vehicle_model.errors import InputError
 
 __all__ = ["ID_COLUMNS", "OutputLock", "prepare_outdir", "results_dir", "stored_cases", "stored_case_ids",
            "forget_cases", "write_part", "read_results", "write_output", "frame_to_csv",
-           "LEGACY_WORKER_FAILED", "NODE_FIELDS", "METADATA_KEY", "read_part_metadata", "part_table"]
+           "LEGACY_WORKER_FAILED", "NODE_FIELDS", "METADATA_KEY", "read_part_metadata", "part_table",
+           "column_type", "results_dataset"]
 
 #: columns that describe a case (not figures)
 ID_COLUMNS = ("case_id", "unit_id", "source", "source_kind", "truck", "vehicle", "kind", "traffic",
@@ -265,21 +267,76 @@ def _nodes_column(values):
 
 def part_table(frame: pd.DataFrame):
     """A unit's rows as an Arrow table: ``nodes`` as ``list<struct>`` and the schema metadata
-    (:data:`METADATA_KEY`: the tool version and the frame's ``attrs``)."""
-    import pyarrow as pa
+    (:data:`METADATA_KEY`: the tool version and the frame's ``attrs``).
 
+    A column with no value in this unit (e.g. ``error`` when every case ran, or a
+    figure no case has) keeps its own type (:func:`column_type`) rather than Arrow's
+    ``null``, so that every part types each column alike.
+    """
     from sumo_bridge.cli_common import DIST, tool_version
 
-    plain = frame.drop(columns=["nodes"]) if "nodes" in frame else frame
-    plain = plain.copy(deep=False)
-    plain.attrs = {}
-    table = pa.Table.from_pandas(plain, preserve_index=False)
-    if "nodes" in frame:
-        table = table.add_column(list(frame.columns).index("nodes"), "nodes", _nodes_column(frame["nodes"]))
-    meta = {"tool": DIST, "version": tool_version(), **_plain(frame.attrs)}
+    table = _arrow_table(frame)
+    meta = {"tool": DIST, "version": _version(tool_version), **_plain(frame.attrs)}
     schema_meta = dict(table.schema.metadata or {})
     schema_meta[METADATA_KEY.encode()] = json.dumps(meta).encode()
     return table.replace_schema_metadata(schema_meta)
+
+
+@functools.cache
+def _version(tool_version) -> str:
+    return tool_version()           # (importlib.metadata: ~1 ms a call)
+
+
+def _arrow_table(frame: pd.DataFrame):
+    """The frame's columns as Arrow arrays, column by column (NaN and None as null, as
+    ``pyarrow.Table.from_pandas`` converts them), ``nodes`` as ``list<struct>``; without
+    pandas' schema metadata (its columns read back alike: no pandas extension type but
+    strings). A frame with other extension types goes through ``from_pandas``."""
+    import pyarrow as pa
+
+    names, arrays = [], []
+    frame = frame.copy(deep=False)
+    frame.attrs = {}                       # (every column taken would copy them)
+    known = (pd.StringDtype, pd.ArrowDtype)
+    simple = all(not isinstance(t, pd.api.extensions.ExtensionDtype) or isinstance(t, known)
+                 for c, t in frame.dtypes.items() if c != "nodes")
+    if not simple:
+        plain = frame.drop(columns=["nodes"]) if "nodes" in frame else frame
+        table = pa.Table.from_pandas(plain, preserve_index=False)
+    for name, col in frame.items():
+        if name == "nodes":
+            arr = pa.array(col.array) if isinstance(col.dtype, pd.ArrowDtype) else _nodes_column(col)
+        elif not simple:
+            arr = table.column(name)
+        elif isinstance(col.dtype, (pd.StringDtype, pd.ArrowDtype)):
+            arr = pa.array(col.array)
+        else:
+            arr = pa.array(col.to_numpy(), from_pandas=True)
+        if pa.types.is_null(arr.type):
+            arr = pa.nulls(len(frame), column_type(name))
+        names.append(name)
+        arrays.append(arr)
+    return pa.table(arrays, names=names)
+
+
+#: columns of the results that are not numbers: strings (and the booleans)
+_STRING_COLUMNS = (*ID_COLUMNS, "cycle")
+_BOOL_COLUMNS = ("stalled", "feasible")
+_INT_COLUMNS = ("n_nodes", "traffic_waits")
+
+
+def column_type(name: str):
+    """The Arrow type a results column has when it holds no value: string for the case's
+    identifiers, bool, int64 for counts, else float64 (every figure is a number)."""
+    import pyarrow as pa
+
+    if name in _STRING_COLUMNS:
+        return pa.large_string()
+    if name in _BOOL_COLUMNS:
+        return pa.bool_()
+    if name in _INT_COLUMNS:
+        return pa.int64()
+    return pa.float64()
 
 
 def _plain(obj):
@@ -332,19 +389,33 @@ def write_output(path, write) -> Path:
     return _atomic(Path(path), write)
 
 
+def results_dataset(outdir):
+    """The stored parts as one :mod:`pyarrow.dataset` (their schemas unified: a column
+    missing from a part is null there; a part of an earlier version whose column is
+    Arrow ``null`` is promoted to the others' type)."""
+    import pyarrow as pa
+    import pyarrow.dataset as ds
+    import pyarrow.parquet as pq
+
+    parts = [str(f) for f in _parts(outdir)]
+    schemas = [pq.read_schema(f).remove_metadata() for f in parts]
+    schema = pa.unify_schemas(schemas, promote_options="permissive") if schemas else pa.schema([])
+    return ds.dataset(parts, schema=schema, format="parquet")
+
+
 def read_results(outdir, case_ids=None) -> pd.DataFrame:
     """All stored rows (optionally only ``case_ids``, in that order), one per case id.
 
     The parts may have different columns (e.g. a part of failed cases only);
-    they are concatenated by name.
+    they are read as one dataset (:func:`results_dataset`), columns by name.
+    ``error`` is None where the case ran.
     """
-    frames = [pd.read_parquet(f) for f in _parts(outdir)]
-    frames = [f for f in frames if len(f)]
-    if not frames:
+    table = results_dataset(outdir).to_table()
+    if not table.num_rows:
         return pd.DataFrame(columns=list(ID_COLUMNS))
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", FutureWarning)     # all-NA columns of failed-only parts
-        df = pd.concat(frames, ignore_index=True, sort=False)
+    df = table.to_pandas()
+    if "error" in df:
+        df["error"] = df["error"].astype(object).where(df["error"].notna(), None)
     if "nodes_json" in df:                             # parts of versions before the nodes column
         legacy = df["nodes_json"].map(lambda t: json.loads(t) if isinstance(t, str) else None)
         df["nodes"] = df["nodes"].where(df["nodes"].notna(), legacy) if "nodes" in df else legacy

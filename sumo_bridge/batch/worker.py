@@ -1,5 +1,9 @@
 """What a worker runs: evaluate one work unit into result rows (:func:`run_unit`).
 
+The rows are built column-wise (:class:`sumo_bridge.batch.rows.UnitRows`): each group of
+configurations is one compiled call that returns its summaries as columns, and the
+figures and the TCO are computed on those arrays; no dict per configuration.
+
 A case's own model error (an invalid configuration, an infeasible or
 invalid input: :class:`~vehicle_model.errors.InputError`) is a row with its
 ``error``. Anything else that goes wrong (an environment error, a bug)
@@ -30,12 +34,14 @@ import signal
 import threading
 import time
 
+import numpy as np
 import pandas as pd
 
 from sumo_bridge.batch.configs import apply_config
 from sumo_bridge.batch.plan import WorkUnit
+from sumo_bridge.batch.rows import UnitRows, figure_columns
 
-__all__ = ["run_unit", "run_unit_on", "row_base", "add_tco", "init_worker", "limit_threads", "unit_metadata",
+__all__ = ["run_unit", "run_unit_on", "tco_columns", "init_worker", "limit_threads", "unit_metadata",
            "FAULT_ENV"]
 
 #: test-only fault injection (module docstring)
@@ -116,146 +122,93 @@ def _fire(kind: str, folder: str) -> None:
 
 
 # --------------------------------------------------------------------------- rows
-def row_base(unit: WorkUnit, item: dict) -> dict:
-    from vehicle_model.params import kind_of
-
-    veh = item["vehicle"]
-    row = {"case_id": item["case_id"], "unit_id": unit.unit_id, "source": unit.source,
-           "source_kind": unit.source_kind, "truck": item["truck"],
-           "vehicle": veh.name if veh is not None else None,
-           "kind": kind_of(veh) if veh is not None else None, "traffic": unit.traffic, "error": None}
-    for path, value in item["config"].items():
-        row[path] = value
-    return row
-
-
-def _figures(summary: dict, vehicle, mission: bool) -> dict:
-    """Flat figures of one summary, plus the derived trade-off columns."""
-    s = dict(summary)
-    nodes = s.pop("nodes", None)
-    # flattened as vehicle_model.simulate.summary_frame does, without a DataFrame per case
-    flat = {k: v for k, v in s.items() if not isinstance(v, (dict, list)) and k not in ("vehicle", "kind")}
-    for term, value in s.get("energy_breakdown_j", {}).items():
-        flat[f"energy_{term}_j"] = value
-    if not mission:
-        flat["trip_time_s"] = flat["time_on_road_s"]
-        flat["dwell_time_s"] = 0.0
-        flat["charging_time_s"] = 0.0
-        empty = flat.get("battery_empty_distance_m")
-        flat["feasible"] = bool(not flat["stalled"] and (empty is None or pd.isna(empty)
-                                                         or getattr(vehicle, "engine", None) is not None))
-        flat["n_nodes"] = 0
-    km = flat["distance_m"] / 1000.0
-    fuel_kwh = flat.get("energy_fuel_j", 0.0) / 3.6e6
-    elec_kwh = flat.get("electric_energy_kwh", 0.0) or 0.0
-    flat["energy_kwh"] = fuel_kwh + elec_kwh
-    flat["energy_kwh_per_km"] = flat["energy_kwh"] / km if km > 0 else math.nan
-    drive = getattr(vehicle, "drive", None)
-    flat["battery_kwh"] = drive.energy_capacity_j / 3.6e6 if drive is not None else 0.0
-    flat["battery_mass_kg"] = drive.pack_count * drive.pack.mass_kg if drive is not None else 0.0
-    flat["nodes"] = nodes                # list<struct> in the part (sumo_bridge.batch.storage.NODE_FIELDS)
-    flat["feasible"] = bool(flat["feasible"])
-    return flat
-
-
 def _evaluate_many(vehicles, cycle, socs, mission: bool) -> list:
-    """Summaries of vehicles of one kind; on an InputError of the batch, its halves (recursively),
-    so that only the offending vehicles fail and the others keep one call per half.
+    """Summaries of vehicles of one kind as columns; on an InputError of the batch, its halves
+    (recursively), so that only the offending vehicles fail and the others keep one call per half.
 
-    Returns a list of (summary or None, error or None).
+    Returns a list of (count, columns or None, error or None) for consecutive runs of the vehicles.
     """
     from vehicle_model.errors import InputError
-    from vehicle_model.mission import simulate_mission_many
-    from vehicle_model.simulate import simulate_many_records
+    from vehicle_model.mission import simulate_mission_columns
+    from vehicle_model.simulate import simulate_many_columns
 
-    fn = simulate_mission_many if mission else simulate_many_records
+    fn = simulate_mission_columns if mission else simulate_many_columns
     try:
-        return [(s, None) for s in fn(vehicles, cycle, soc_initial=list(socs))]
+        return [(len(vehicles), fn(vehicles, cycle, soc_initial=list(socs)), None)]
     except InputError as exc:
         if len(vehicles) == 1:
-            return [(None, str(exc))]
+            return [(1, None, str(exc))]
     mid = len(vehicles) // 2
     return (_evaluate_many(vehicles[:mid], cycle, socs[:mid], mission)
             + _evaluate_many(vehicles[mid:], cycle, socs[mid:], mission))
 
 
-def _evaluate_items(unit: WorkUnit, items: list, cycle, mission: bool) -> list[dict]:
-    """Rows for items (configs of one or more base vehicles) on one cycle."""
+def _evaluate_items(rows, idx, unit: WorkUnit, items: list, cycle, mission: bool) -> None:
+    """Fill the rows ``idx`` (:class:`~sumo_bridge.batch.rows.UnitRows`) of ``items`` (configs of one
+    or more base vehicles) on one cycle: the figures and the TCO, column-wise."""
     from vehicle_model.errors import InputError
 
-    rows, ok, priced = [], [], []
-    for it in items:
-        row = row_base(unit, it)
+    ok = []
+    for i, it in zip(idx, items, strict=True):
         try:
             veh = apply_config(it["vehicle"], it["config"])
         except (InputError, TypeError, ValueError) as exc:
-            row["error"] = f"invalid configuration: {exc}"
-            rows.append(row)
+            rows.fail([i], f"invalid configuration: {exc}")
             continue
-        rows.append(row)
-        ok.append((row, veh, it["soc_initial"]))
+        ok.append((i, veh, it["soc_initial"]))
     # one compiled call per powertrain type (all items of a static unit share one base vehicle)
     by_type: dict = {}
     for entry in ok:
         by_type.setdefault(type(entry[1]), []).append(entry)
     for entries in by_type.values():
+        where = np.array([e[0] for e in entries], dtype=np.intp)
         vehicles = [e[1] for e in entries]
-        socs = [e[2] for e in entries]
         try:
-            results = _evaluate_many(vehicles, cycle, socs, mission)
+            parts = _evaluate_many(vehicles, cycle, [e[2] for e in entries], mission)
         except InputError as exc:            # an input of the whole group (e.g. a charger database)
-            results = [(None, str(exc))] * len(entries)
-        for (row, veh, _), (summary, err) in zip(entries, results, strict=True):
+            parts = [(len(entries), None, str(exc))]
+        lo = 0
+        for count, columns, err in parts:
+            sel, lo = slice(lo, lo + count), lo + count
             if err is not None:
-                row["error"] = err
-            else:
-                row.update(_figures(summary, veh, mission))
-                priced.append((row, summary, veh))
-    add_tco(priced, unit.costs)
-    return rows
+                rows.fail(where[sel], err)
+                continue
+            rows.put(where[sel], figure_columns(columns, vehicles[sel], mission))
+            if "nodes" in columns:
+                rows.put_nodes(where[sel], columns["nodes"])
+            rows.put(where[sel], tco_columns(columns, vehicles[sel], unit.costs))
 
 
-def add_tco(priced: list, costs) -> None:
-    """Add the TCO columns (:data:`vehicle_model.cost.OUTPUT_COLUMNS`) to evaluated rows, in one
-    vectorised :func:`vehicle_model.cost.tco_many` call.
+def tco_columns(columns: dict, vehicles, costs) -> dict:
+    """The TCO columns (:data:`vehicle_model.cost.OUTPUT_COLUMNS`) of evaluated configurations, in one
+    vectorised :func:`vehicle_model.cost.tco_many` call on their summary columns (the model's, with
+    its flat nodes for the depot chargers)."""
+    from vehicle_model.cost import cost_input_columns, load_costs, tco_many
 
-    ``priced`` holds ``(row, summary, vehicle)`` of the rows evaluated without an error; the
-    summary is the model's (with its ``nodes``, for the depot chargers).
-    """
-    from vehicle_model.cost import cost_inputs, load_costs, tco_many
-
-    if not priced:
-        return
     costs = load_costs() if costs is None else costs
-    inputs = [cost_inputs(summary, veh, costs) for _, summary, veh in priced]
-    columns = {k: [x[k] for x in inputs] for k in inputs[0]}
-    out = tco_many(columns, costs)
-    for j, (row, _, _) in enumerate(priced):
-        for k, v in out.items():
-            row[k] = float(v[j])
+    return tco_many(cost_input_columns(columns, vehicles, costs), costs)
 
 
-def _null_tco(rows: list) -> None:
+def _null_tco(rows) -> None:
     """Failed rows: every TCO column null (NaN), so that every part has the columns."""
     from vehicle_model.cost import OUTPUT_COLUMNS
 
-    for row in rows:
-        if row.get("error") is not None:
-            row.update(dict.fromkeys(OUTPUT_COLUMNS, math.nan))
+    failed = np.flatnonzero(np.not_equal(rows.column("error"), None))
+    rows.put(failed, {k: np.full(failed.size, math.nan) for k in OUTPUT_COLUMNS})
 
 
 #: one libsumo simulation per process: serialises the traffic units of one process (dask threads)
 _SUMO_LOCK = threading.Lock()
 
 
-def _run_traffic_unit(unit: WorkUnit) -> list[dict]:
+def _run_traffic_unit(unit: WorkUnit):
     from sumo_bridge.traffic import run_traffic
     from vehicle_model.errors import InputError
 
-    rows = []
     trucks: dict = {}
     for it in unit.items:
         trucks.setdefault(it["truck"], []).append(it)
+    rows = UnitRows(unit, [it for its in trucks.values() for it in its])   # the rows truck by truck
     vehicles, socs, ids = {}, {}, []
     bad = {}
     for tid, its in trucks.items():
@@ -277,28 +230,22 @@ def _run_traffic_unit(unit: WorkUnit) -> list[dict]:
                                    soc_initial=socs, step_m=unit.step_m, exclude=unit.exclude)
         except InputError as exc:
             run_err = str(exc)
+    lo = 0
     for tid, its in trucks.items():
+        idx, lo = np.arange(lo, lo + len(its)), lo + len(its)
         if tid in bad or run_err is not None:
-            for it in its:
-                row = row_base(unit, it)
-                row["error"] = bad.get(tid) or run_err
-                rows.append(row)
+            rows.fail(idx, bad.get(tid) or run_err)
             continue
         run = runs.get(tid)
         if run is None or not run.ok or run.cycle is None:
             msg = (run.error if run is not None else None) or f"{tid}: no traffic result"
-            for it in its:
-                row = row_base(unit, it)
-                row["error"] = f"traffic {unit.kind}: {run.status if run else 'missing'}: {msg}"
-                rows.append(row)
+            rows.fail(idx, f"traffic {unit.kind}: {run.status if run else 'missing'}: {msg}")
             continue
-        out = _evaluate_items(unit, its, run.cycle, mission=True)
-        wait = run.wait_time_s
-        for row in out:
-            row["sumo_trip_time_s"] = float(run.arrival_s - run.depart_s)
-            row["traffic_wait_time_s"] = wait
-            row["traffic_waits"] = len(run.waits)
-        rows.extend(out)
+        _evaluate_items(rows, idx, unit, its, run.cycle, mission=True)
+        k = len(its)
+        rows.put(idx, {"sumo_trip_time_s": np.full(k, float(run.arrival_s - run.depart_s)),
+                       "traffic_wait_time_s": np.full(k, run.wait_time_s),
+                       "traffic_waits": np.full(k, len(run.waits))})
     return rows
 
 
@@ -324,18 +271,17 @@ def run_unit(unit: WorkUnit, numba_threads: int | None = None) -> pd.DataFrame:
     """
     _test_fault()
     limit_threads(numba_threads)
-    if unit.kind == "error":
-        rows = []
-        for it in unit.items:
-            row = row_base(unit, it)
-            row["error"] = unit.error
-            rows.append(row)
-    elif unit.kind == "static":
-        rows = _evaluate_items(unit, unit.items, unit.cycle, unit.mission)
+    if unit.kind in ("error", "static"):
+        rows = UnitRows(unit, unit.items)
+        every = np.arange(len(unit.items))
+        if unit.kind == "error":
+            rows.fail(every, unit.error)
+        else:
+            _evaluate_items(rows, every, unit, unit.items, unit.cycle, unit.mission)
     else:
         rows = _run_traffic_unit(unit)
     _null_tco(rows)
-    frame = pd.DataFrame(rows)
+    frame = rows.frame()
     frame.attrs = unit_metadata(unit)         # the part's Parquet metadata (sumo_bridge.batch.storage)
     return frame
 

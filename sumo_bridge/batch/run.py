@@ -281,12 +281,18 @@ def _compute(spec, plan, outdir, held, workers, cores, dask_local, progress, on_
 
 def _finish(spec, plan, outdir: Path, r: dict, plot: bool) -> BatchReport:
     """Read the spec's results back and write results.csv, pareto.csv, tradeoff.png."""
-    results = storage.read_results(outdir, plan.case_ids)
+    stored = storage.read_results_table(outdir, plan.case_ids)
+    results = storage.results_frame(stored)
     pareto = pareto_front(results, spec.objectives)
     files = {}
-    table = results.drop(columns=["nodes", "nodes_json"], errors="ignore")
-    files["results_csv"] = storage.write_output(outdir / "results.csv",
-                                                lambda tmp: storage.frame_to_csv(table, tmp))
+    if stored.num_rows and "nodes_json" not in stored.column_names:      # CSV straight from Arrow
+        table = stored.drop_columns([c for c in ("nodes",) if c in stored.column_names])
+        files["results_csv"] = storage.write_output(outdir / "results.csv",
+                                                    lambda tmp: storage.table_to_csv(table, tmp))
+    else:
+        frame = results.drop(columns=["nodes", "nodes_json"], errors="ignore")
+        files["results_csv"] = storage.write_output(outdir / "results.csv",
+                                                    lambda tmp: storage.frame_to_csv(frame, tmp))
     cols = pareto_columns(results, spec)
     files["pareto_csv"] = storage.write_output(outdir / "pareto.csv",
                                                lambda tmp: storage.frame_to_csv(pareto[cols], tmp))

@@ -34,6 +34,7 @@ import secrets
 import warnings
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from vehicle_model.errors import InputError
@@ -41,7 +42,7 @@ from vehicle_model.errors import InputError
 __all__ = ["ID_COLUMNS", "OutputLock", "prepare_outdir", "results_dir", "stored_cases", "stored_case_ids",
            "forget_cases", "write_part", "read_results", "write_output", "frame_to_csv",
            "LEGACY_WORKER_FAILED", "NODE_FIELDS", "METADATA_KEY", "read_part_metadata", "part_table",
-           "column_type", "results_dataset"]
+           "column_type", "results_dataset", "read_results_table", "results_frame", "table_to_csv"]
 
 #: columns that describe a case (not figures)
 ID_COLUMNS = ("case_id", "unit_id", "source", "source_kind", "truck", "vehicle", "kind", "traffic",
@@ -403,14 +404,25 @@ def results_dataset(outdir):
     return ds.dataset(parts, schema=schema, format="parquet")
 
 
-def read_results(outdir, case_ids=None) -> pd.DataFrame:
-    """All stored rows (optionally only ``case_ids``, in that order), one per case id.
+def read_results_table(outdir, case_ids=None):
+    """The stored rows as one Arrow table (:func:`results_dataset`): one row per case id (the
+    last stored), optionally only ``case_ids`` in that order."""
+    import pyarrow as pa
 
-    The parts may have different columns (e.g. a part of failed cases only);
-    they are read as one dataset (:func:`results_dataset`), columns by name.
-    ``error`` is None where the case ran.
-    """
     table = results_dataset(outdir).to_table()
+    if not table.num_rows:
+        return table
+    ids = pd.Index(table.column("case_id").to_numpy(zero_copy_only=False))
+    keep = np.flatnonzero(~ids.duplicated(keep="last"))
+    if case_ids is not None:
+        pos = pd.Index(ids[keep]).get_indexer(list(case_ids))
+        keep = keep[pos[pos >= 0]]
+    return table.take(pa.array(keep))
+
+
+def results_frame(table) -> pd.DataFrame:
+    """:func:`read_results_table`'s table as the results DataFrame (``error`` None where the case
+    ran; ``nodes`` of versions before the nodes column read from their JSON)."""
     if not table.num_rows:
         return pd.DataFrame(columns=list(ID_COLUMNS))
     df = table.to_pandas()
@@ -420,10 +432,21 @@ def read_results(outdir, case_ids=None) -> pd.DataFrame:
         legacy = df["nodes_json"].map(lambda t: json.loads(t) if isinstance(t, str) else None)
         df["nodes"] = df["nodes"].where(df["nodes"].notna(), legacy) if "nodes" in df else legacy
         df = df.drop(columns="nodes_json")
-    df = df.drop_duplicates("case_id", keep="last")
-    if case_ids is not None:
-        order = {c: i for i, c in enumerate(case_ids)}
-        df = df[df["case_id"].isin(order)].copy()
-        df["_order"] = df["case_id"].map(order)
-        df = df.sort_values("_order").drop(columns="_order")
-    return df.reset_index(drop=True)
+    return df
+
+
+def read_results(outdir, case_ids=None) -> pd.DataFrame:
+    """All stored rows (optionally only ``case_ids``, in that order), one per case id.
+
+    The parts may have different columns (e.g. a part of failed cases only);
+    they are read as one dataset (:func:`results_dataset`), columns by name.
+    ``error`` is None where the case ran.
+    """
+    return results_frame(read_results_table(outdir, case_ids))
+
+
+def table_to_csv(table, path) -> None:
+    """A results table (Arrow) as CSV, as :func:`frame_to_csv` writes its DataFrame."""
+    import pyarrow.csv as pcsv
+
+    pcsv.write_csv(table, path)

@@ -1,6 +1,6 @@
 """Batch throughput: configurations per second of a 10,000-configuration BEV sweep.
 
-Run: ``python benchmarks/sweep.py [--configs-only] [--no-dask] [--no-traffic]``
+Run: ``python benchmarks/sweep.py [--no-dask] [--no-traffic] [--repeat N]``
 (from the repository root).
 
 Static sweep: ``bev-80t`` on ``networks/intercity-136km`` (136 km, the
@@ -14,6 +14,13 @@ process, numba on all cores), 2 worker processes, and a dask
 summary outputs (CSV, Pareto); planning (scenario loading, case ids) is
 reported separately.
 
+The aim of issue 14 is checked in the same process: one bare
+:func:`vehicle_model.simulate_many` pass of the same 10,000 BEV configurations on
+the same route (the mission's cycle, no legs, no outputs; best of 3) against the
+in-process batch end to end (planning, kernel, outputs; best of ``--repeat``), and
+against ``truck-energy batch`` run as a new process (process start and imports
+included), both as the ratio to the bare pass (aim: at most 3x).
+
 Traffic: a ``replay`` batch and a ``coupled`` batch of the small traffic
 scenarios (intercity-136km-traffic, urban-delivery-traffic; one
 configuration each) with 2 workers: scenarios per minute.
@@ -25,6 +32,7 @@ import argparse
 import os
 import platform
 import shutil
+import subprocess
 import sys
 import tempfile
 import time
@@ -58,10 +66,53 @@ def _run(spec, label, tmp, **kw):
     return rep, t_plan, total, len(plan.units)
 
 
+def _bare_pass(spec, repeat: int = 3) -> tuple[float, int]:
+    """Best time of one bare ``simulate_many`` pass of the spec's BEV configurations on its route [s]."""
+    from sumo_bridge.batch import apply_config, plan_batch
+    from vehicle_model import simulate_many
+
+    units = [u for u in plan_batch(spec).units if u.items and getattr(u.items[0]["vehicle"], "drive", None)]
+    vehicles = [apply_config(it["vehicle"], it["config"]) for u in units for it in u.items]
+    cycle = units[0].cycle
+    simulate_many(vehicles[:10], cycle)
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        simulate_many(vehicles, cycle)
+        best = min(best, time.perf_counter() - t0)
+    return best, len(vehicles)
+
+
+def _spec_toml(path: Path) -> Path:
+    """The static sweep as a spec file for the CLI (the grid of :func:`_spec`)."""
+    scenario = ROOT / "networks/intercity-136km/intercity-136km.sumocfg"
+    path.write_text(f"""name = "bench-none"
+scenarios = ["{scenario}"]
+traffic = "none"
+chunk_size = 500
+[grid]
+"drive.pack_count" = {{from = 6, to = 15}}
+"drive.motor_count" = {{from = 3, to = 12}}
+"chassis.payload_kg" = {{from = 50000, to = 59900, step = 100}}
+""")
+    return path
+
+
+def _cli_run(spec_file: Path, out: Path) -> float:
+    """Wall time of ``truck-energy batch SPEC --workers 1`` as a new process [s]."""
+    shutil.rmtree(out, ignore_errors=True)
+    cmd = [sys.executable, "-c", "import sys; from sumo_bridge.cli import main; sys.exit(main())", "batch",
+           str(spec_file), "-o", str(out), "--workers", "1", "--no-progress", "--no-plot"]
+    t0 = time.perf_counter()
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, cwd=ROOT)
+    return time.perf_counter() - t0
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--no-dask", action="store_true")
     ap.add_argument("--no-traffic", action="store_true")
+    ap.add_argument("--repeat", type=int, default=1, help="in-process runs (the best is reported)")
     args = ap.parse_args(argv)
     try:
         import distributed  # noqa: F401
@@ -84,8 +135,12 @@ def main(argv=None):
         if have_dask:
             runs.append(("dask LocalCluster, 2", {"workers": 2, "dask_local": True}))
         ref = None
+        best_inline = None
         for label, kw in runs:
-            rep, t_plan, total, n_units = _run(spec, label.split()[0], tmp, **kw)
+            for _ in range(max(1, args.repeat) if kw.get("workers") == 1 else 1):
+                rep, t_plan, total, n_units = _run(spec, label.split()[0], tmp, **kw)
+                if kw.get("workers") == 1:
+                    best_inline = total if best_inline is None else min(best_inline, total)
             res = rep.results
             feas = 0
             if "feasible" in res:
@@ -100,6 +155,13 @@ def main(argv=None):
 
                 pd.testing.assert_frame_equal(frame, ref)
         print("(results identical across executors)")
+        bare, n_bev = _bare_pass(spec)
+        cli = min(_cli_run(_spec_toml(Path(tmp) / "bench.toml"), Path(tmp) / "cli") for _ in range(2))
+        print(f"\none bare simulate_many pass of the {n_bev} BEV configurations on the route: {bare:.2f} s")
+        print(f"in-process batch end to end (best of {max(1, args.repeat)}): {best_inline:.2f} s = "
+              f"{best_inline / bare:.1f}x the bare pass (aim: at most 3x)")
+        print(f"truck-energy batch --workers 1, a new process (best of 2): {cli:.2f} s = "
+              f"{cli / bare:.1f}x the bare pass")
         if not args.no_traffic:
             scen = [str(ROOT / "networks/intercity-136km/intercity-136km-traffic.sumocfg"),
                     str(ROOT / "networks/urban-delivery/urban-delivery-traffic.sumocfg")]

@@ -398,18 +398,20 @@ def _newton(w, nover, L, vt, ds, inv2ds, ICE, EL):
 def _phase_c(w, L, ds, inv2ds, vt, enforce_soc, ICE, EL, MIXED, TRAC):
     """Phase C: split of F (Eq. 8), engine and fuel, electric chain, SoC, accumulations.
 
-    ``TRAC`` (a constant of the caller; conventional or battery-electric blocks): no lane of
-    the block brakes on this segment (every force ``F >= 0``), which is most segments, since
-    a block's lanes share the cycle. Then the split, regeneration, the engine side's share
-    of braking, the engine drag, the friction brake and the charge into the packs are
-    identities (the values the general code gives for ``F >= 0``, without computing them);
-    conventional: where the fuel floor lies inside the segment's power range the
-    exact integral (:func:`_step.engine_fuel_power`, a division) is left to the fix-up
-    with the lanes whose Fig. 1 segment changed. Returns ``(nseg, nempty)``: the lanes to
-    fix up.
+    ``TRAC`` (a constant of the caller; blocks of one kind): no lane of the block brakes on
+    this segment (every force ``F >= 0``), which is most segments, since a block's lanes
+    share the cycle. Then the engine side's share of braking, the engine drag and the
+    friction brake are identities, and for conventional and battery-electric blocks the
+    split, regeneration and the charge into the packs (the values the general code gives
+    for ``F >= 0``, without computing them); with an engine, where the fuel floor lies
+    inside the segment's power range, the exact integral (:func:`_step.engine_fuel_power`,
+    a division) is left to the fix-up with the lanes whose Fig. 1 segment changed.
+    Returns ``(nseg, nempty)``: the lanes to fix up.
     """
     nseg = 0
     nempty = 0
+    # (a conventional or battery-electric block in traction: the split is an identity)
+    IDENT = TRAC and not (ICE and EL)
     for l in range(L):
         v0 = w[X_V0, l]
         u = w[X_U, l]
@@ -427,12 +429,12 @@ def _phase_c(w, L, ds, inv2ds, vt, enforce_soc, ICE, EL, MIXED, TRAC):
         fel_min = 0.0
         ft2 = 0.0
         pw2 = 0.0
-        if EL and not TRAC:
+        if EL and not IDENT:
             fm = S.regen_force_min(w[C_FT_EL_REGEN, l], w[C_PW_EL_MIN, l], rv)
             fel_min = fm if ((w[X_REGEN_OK, l] > 0.5) & ((f < 0.0) | hybrid)) else 0.0
             ft2 = w[X_FT2, l]
             pw2 = w[X_PW2, l]
-        if TRAC:
+        if IDENT:
             # (a conventional or battery-electric block: split_force's values for F >= 0)
             f_el = f if EL else 0.0
             f_ice = 0.0 if EL else f
@@ -465,8 +467,7 @@ def _phase_c(w, L, ds, inv2ds, vt, enforce_soc, ICE, EL, MIXED, TRAC):
                     f_ice, f_eb, v0, u, w[C_INV_ETA_ICE, l], w[C_ETA_ICE, l]),
                     S.engine_floor(w[C_PICE_MIN, l], f_eb))
                 cross = False
-            if not EL:
-                w[X_CROSS, l] = 1.0 if cross else 0.0
+            w[X_CROSS, l] = 1.0 if cross else 0.0
             pn = pe * w[C_INV_PMAX, l]
             # the engine power changes slowly: last step's Fig. 1 segment usually holds;
             # where it does not, the fuel of this step is added in the fix-up below
@@ -501,7 +502,7 @@ def _phase_c(w, L, ds, inv2ds, vt, enforce_soc, ICE, EL, MIXED, TRAC):
             smin = w[A_SOC_MIN, l]
             p_elw = f_el * vbar
             # (traction: P_w >= 0, motor_power's first case)
-            pm = (p_elw * w[C_INV_ETA_EL, l] if TRAC else
+            pm = (p_elw * w[C_INV_ETA_EL, l] if IDENT else
                   S.motor_power(p_elw, w[C_ETA_EL, l], w[C_INV_ETA_EL, l]))
             x, p_bat = S.battery_power_aux(pm, kappa, beta, w[C_AUX_EL, l])
             d_motor = S.motor_loss(pm, kappa) * dt
@@ -685,7 +686,7 @@ def _block(params, i0, nl, L, s, v_ref, sin_t, cos_t, dmass, enforce_soc, out, I
                 if ndone == L:
                     return
         # ---------- phase C: split of F (Eq. 8), engine and fuel, electric chain, accumulations
-        if (not (ICE and EL)) and (not MIXED) and nneg == 0:
+        if (not MIXED) and nneg == 0:
             nseg, nempty = _phase_c(w, L, ds, inv2ds, vt, enforce_soc, ICE, EL, MIXED, True)
         else:
             nseg, nempty = _phase_c(w, L, ds, inv2ds, vt, enforce_soc, ICE, EL, MIXED, False)
@@ -695,7 +696,7 @@ def _block(params, i0, nl, L, s, v_ref, sin_t, cos_t, dmass, enforce_soc, out, I
                 if w[X_MISS, l] == 0.0:
                     continue
                 nseg -= 1
-                if (not EL) and w[X_CROSS, l] != 0.0:
+                if w[X_CROSS, l] != 0.0:
                     # traction with the fuel floor inside the power range: its exact integral
                     w[X_PE, l] = S.engine_fuel_power(w[X_PICE, l], w[X_H, l], w[C_PICE_MIN, l])
                     w[X_PN, l] = w[X_PE, l] * w[C_INV_PMAX, l]

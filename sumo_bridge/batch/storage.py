@@ -270,9 +270,11 @@ def part_table(frame: pd.DataFrame):
     """A unit's rows as an Arrow table: ``nodes`` as ``list<struct>`` and the schema metadata
     (:data:`METADATA_KEY`: the tool version and the frame's ``attrs``).
 
-    A column with no value in this unit (e.g. ``error`` when every case ran, or a
-    figure no case has) keeps its own type (:func:`column_type`) rather than Arrow's
-    ``null``, so that every part types each column alike.
+    A figure with no value in this unit (e.g. ``stall_distance_m`` when no truck
+    stalled, every figure of a failed case) keeps its own type (:func:`column_type`)
+    rather than Arrow's ``null``, so that every part types each figure alike; a string
+    column with no value (``error`` when every case ran) stays ``null``, as pandas
+    reads it (None) and as earlier versions stored it.
     """
     from sumo_bridge.cli_common import DIST, tool_version
 
@@ -313,7 +315,7 @@ def _arrow_table(frame: pd.DataFrame):
             arr = pa.array(col.array)
         else:
             arr = pa.array(col.to_numpy(), from_pandas=True)
-        if pa.types.is_null(arr.type):
+        if pa.types.is_null(arr.type) and name not in _STRING_COLUMNS:
             arr = pa.nulls(len(frame), column_type(name))
         names.append(name)
         arrays.append(arr)
@@ -327,8 +329,8 @@ _INT_COLUMNS = ("n_nodes", "traffic_waits")
 
 
 def column_type(name: str):
-    """The Arrow type a results column has when it holds no value: string for the case's
-    identifiers, bool, int64 for counts, else float64 (every figure is a number)."""
+    """The Arrow type of a results column: string for the case's identifiers, bool,
+    int64 for counts, else float64 (every figure is a number)."""
     import pyarrow as pa
 
     if name in _STRING_COLUMNS:

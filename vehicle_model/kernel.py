@@ -484,14 +484,13 @@ def run_batch(params, s, v_ref, sin_t, cos_t, dmass, enforce_soc):
     return out
 
 
-@njit(cache=True, error_model="numpy")
 def run_batch_serial(params, s, v_ref, sin_t, cos_t, dmass, enforce_soc):
-    """:func:`run_batch` on the calling thread: for one or two vehicles, where waking the
-    parallel threads costs more than the run (up to milliseconds on a loaded machine)."""
-    nv = params.shape[0]
-    out = np.empty((nv, N_SUMMARY))
+    """:func:`run_batch` on the calling thread, one :func:`run_one` call per vehicle: for one
+    or two vehicles, where waking the parallel threads costs more than the run (up to
+    milliseconds on a loaded machine)."""
+    out = np.empty((params.shape[0], N_SUMMARY))
     dummy = np.empty((0, N_TRACE))
-    for i in range(nv):
+    for i in range(params.shape[0]):
         run_one(params[i], s, v_ref, sin_t, cos_t, dmass, enforce_soc, False, dummy, out[i])
     return out
 

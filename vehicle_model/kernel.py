@@ -27,6 +27,7 @@ import numpy as np
 from numba import njit, prange
 
 from vehicle_model import _step as S
+from vehicle_model._simd import always_inline
 from vehicle_model._step import GRAVITY
 
 # ---------------------------------------------------------------- parameters
@@ -154,7 +155,7 @@ T_MOTOR_POWER_MIN_W = 21
 N_TRACE = len(TRACE_FIELDS)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def drive_constants(p):
     """Limits of both drivelines from the parameter vector (Eqs. 6, 7, 11, 16).
 
@@ -163,6 +164,7 @@ def drive_constants(p):
     electric drive (regeneration: ``ft_el_regen >= 0``, ``pw_el_min <= 0``), and the
     motors' shaft power limits [W] before SoC gating. An absent driveline has zeros.
     """
+    always_inline()
     has_ice = p[P_HAS_ICE] > 0.5
     has_el = p[P_HAS_EL] > 0.5
     eta_el = p[P_ETA_EL]
@@ -180,7 +182,7 @@ def drive_constants(p):
             pm_max, pm_min)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def finish_summary(acc, out, m0, crr, sc, ss, sdc, sds, has_ice, has_el, inv_eta_ice, lhv,
                    stalled, stall_d, distance, eta_ice, p_aux, f_tr0):
     """Write the summary ``out`` (S_* layout) from the accumulators ``acc`` (same layout).
@@ -194,6 +196,7 @@ def finish_summary(acc, out, m0, crr, sc, ss, sdc, sds, has_ice, has_el, inv_eta
     ``F_tr0 s`` (part of the transmission loss).
     Shared by both kernels (``acc`` is a lane's column of the batch kernel's buffer).
     """
+    always_inline()
     for j in range(N_SUMMARY):
         out[j] = acc[j]
     out[S_ROLLING_J], out[S_POTENTIAL_J] = S.road_energy(m0, crr, sc, ss, sdc, sds)

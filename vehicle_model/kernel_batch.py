@@ -42,7 +42,7 @@ from numba import njit, prange
 
 from vehicle_model import _step as S
 from vehicle_model import kernel as K
-from vehicle_model._simd import wide_vectors
+from vehicle_model._simd import always_inline, wide_vectors
 from vehicle_model.kernel import (
     ETA_MAX_POINTS,
     GRAVITY,
@@ -249,12 +249,13 @@ def road_prefix(s, sin_t, cos_t, dmass):
     return pref
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def _finish(w, l, k, s, stalled, stall_d, n, pref, out_row):
     """Lane ``l``'s summary (:func:`kernel.finish_summary`), stopped at point ``k`` if stalled.
 
     ``pref`` (4, n): the road sums of :func:`road_prefix` (rolling, potential energy).
     """
+    always_inline()
     last = k if stalled else n - 1
     finish_summary(w[X_S:X_S + N_SUMMARY, l], out_row, w[C_MASS0, l], w[C_CRR, l],
                    pref[0, last], pref[1, last], pref[2, last], pref[3, last],
@@ -263,9 +264,10 @@ def _finish(w, l, k, s, stalled, stall_d, n, pref, out_row):
                    w[C_AUX_ICE, l] + w[C_AUX_EL, l], w[C_FTR0, l])
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def _setup(w, params, i0, nl, L):
     """Fill the lane constants and the initial state of the block's lanes."""
+    always_inline()
     for l in range(L):
         p = params[i0 + (l if l < nl else nl - 1)]      # pad lanes repeat the last vehicle
         has_ice = p[P_HAS_ICE] > 0.5

@@ -35,6 +35,7 @@ from numba import njit
 
 from vehicle_model import _step as S
 from vehicle_model import kernel as K
+from vehicle_model._simd import always_inline
 
 __all__ = ["accel_max_mps2", "soc_step", "drive_limits", "regen_decel_mps2", "braking_decel_mps2",
            "coupled_command", "step_friction_j", "trajectory_friction_j", "speed_cap_mps", "reference_at",
@@ -73,9 +74,10 @@ def drive_limits(p):
     return out
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _road_force(p, grade, mass_kg):
     """Eq. (2) without aero at the grade (rise/run, uphill positive) [N]."""
+    always_inline()
     ang = math.atan(grade)
     return S.road_force(mass_kg * K.GRAVITY, p[K.P_CRR], math.cos(ang), math.sin(ang))
 

@@ -386,6 +386,31 @@ def engine_fuel_power(p_ice, h, p_ice_min):
 
 
 @_jit
+def floor_crossed(p_ice, h, p_ice_min):
+    """True where the fuel floor lies strictly inside the segment's engine power range
+    ``(p_ice - h, p_ice + h)``: there :func:`engine_fuel_power` integrates it exactly (the
+    one case that needs its division); elsewhere it is ``max(p_ice, P_min)``."""
+    always_inline()
+    return (p_ice - h < p_ice_min) & (p_ice + h > p_ice_min)
+
+
+@_jit
+def engine_traction_side(f_ice, vbar, inv_eta_ice, p_aux):
+    """:func:`engine_side` where the wheels do not brake (``f_fric = 0``): the crank power
+    ``F_ice vbar / eta_ctr + P_aux`` [W] (the same operations, so the same value)."""
+    always_inline()
+    return f_ice * vbar * inv_eta_ice + p_aux
+
+
+@_jit
+def engine_traction_spread(f_ice, v0, v1, inv_eta_ice):
+    """:func:`engine_power_spread` with ``F_eb = 0`` (traction): ``|F_ice (v1 - v0) / eta_ctr| / 2``
+    [W] (``x - 0 eta = x``: the same value)."""
+    always_inline()
+    return 0.5 * abs(f_ice * inv_eta_ice * (v1 - v0))
+
+
+@_jit
 def engine_floor(p_ice_min, f_eb):
     """The fuel floor of the step [W]: ``P_ice,min`` for propulsion (Eqs. 10-11); none
     while the wheels brake and the engine fires only for what the auxiliaries need
@@ -611,10 +636,12 @@ def conventional_energy(traction, braking, friction, fuel, inv_eta_ice, eta_ice,
 
 
 @_jit
-def crank_work(p_ice, ds, rv):
-    """Positive crank work of the segment ``max(P, 0) ds / vbar`` [J] (``rv = 1 / vbar``)."""
+def crank_work(p_ice, dt):
+    """Positive crank work of the segment ``max(P, 0) dt`` [J] (``dt``: the step's travel time,
+    Eq. 9; a conventional truck's from :func:`engine_travel_time`, so that its step needs no
+    division beyond the fuel's)."""
     always_inline()
-    return p_ice * ds * rv if p_ice > 0.0 else 0.0
+    return p_ice * dt if p_ice > 0.0 else 0.0
 
 
 @_jit

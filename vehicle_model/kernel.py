@@ -393,7 +393,7 @@ def run_one(p, s, v_ref, sin_t, cos_t, dmass, enforce_soc, record, trace, out):
         if hybrid:
             acc[S_TRANSMISSION_LOSS_J] += S.engine_work(f_ice, ds, inv_eta_ice_m1)
         if has_ice:
-            acc[S_ENGINE_ENERGY_J] += S.crank_work(p_ice, ds, rv)
+            acc[S_ENGINE_ENERGY_J] += S.crank_work(p_ice, dt)
             acc[S_ENGINE_DRAG_J] += S.engine_drag_work(f_eb, ds, eta_ice, p_aux_ice, dtk)
         # ---------------------------------------------------------- energy terms
         # (rolling and potential do not depend on the speed: from the road sums at the end)

@@ -198,7 +198,9 @@ C_CA3 = C_AUX_ICE + 6
 C_CA_VLO = C_AUX_ICE + 7
 C_CA_VHI = C_AUX_ICE + 8
 X_CAERO = C_AUX_ICE + 9    # phase A -> C: 0.5 rho CdA at the segment's start speed
-N_ROWS = X_CAERO + 1
+X_CROSS = X_CAERO + 1      # phase C -> fix-up: the fuel floor inside the power range (traction)
+X_H = X_CAERO + 2          # phase C -> fix-up: half the engine power's spread over the segment
+N_ROWS = X_H + 1
 # accumulator rows
 A_T = X_S + S_TIME_ON_ROAD_S
 A_FUEL = X_S + S_FUEL_KG
@@ -395,6 +397,196 @@ def _newton(w, nover, L, vt, ds, inv2ds, ICE, EL):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def _phase_c(w, L, ds, inv2ds, vt, enforce_soc, ICE, EL, MIXED, TRAC):
+    """Phase C: split of F (Eq. 8), engine and fuel, electric chain, SoC, accumulations.
+
+    ``TRAC`` (a constant of the caller; blocks of one kind): no lane of the block brakes on
+    this segment (every force ``F >= 0``), which is most segments, since a block's lanes
+    share the cycle. Then the engine side's share of braking, the engine drag and the
+    friction brake are identities, and for conventional and battery-electric blocks the
+    split, regeneration and the charge into the packs (the values the general code gives
+    for ``F >= 0``, without computing them); with an engine, where the fuel floor lies
+    inside the segment's power range, the exact integral (:func:`_step.engine_fuel_power`,
+    a division) is left to the fix-up with the lanes whose Fig. 1 segment changed.
+    Returns ``(nseg, nempty)``: the lanes to fix up.
+    """
+    nseg = 0
+    nempty = 0
+    # (a conventional or battery-electric block in traction: the split is an identity)
+    IDENT = TRAC and not (ICE and EL)
+    for l in range(L):
+        v0 = w[X_V0, l]
+        u = w[X_U, l]
+        f = w[X_F, l]
+        vbar, rv, dt, a = S.kinematics(v0, u, ds, inv2ds)
+        dtk = dt
+        if MIXED:
+            hi = w[C_HI, l] > 0.5
+            he = w[C_HE, l] > 0.5
+        else:
+            hi = ICE
+            he = EL
+        hybrid = hi & he
+        # ------------------------------------------- split of F (Eq. 8, Section 2.3)
+        fel_min = 0.0
+        ft2 = 0.0
+        pw2 = 0.0
+        if EL and not IDENT:
+            fm = S.regen_force_min(w[C_FT_EL_REGEN, l], w[C_PW_EL_MIN, l], rv)
+            fel_min = fm if ((w[X_REGEN_OK, l] > 0.5) & ((f < 0.0) | hybrid)) else 0.0
+            ft2 = w[X_FT2, l]
+            pw2 = w[X_PW2, l]
+        if IDENT:
+            # (a conventional or battery-electric block: split_force's values for F >= 0)
+            f_el = f if EL else 0.0
+            f_ice = 0.0 if EL else f
+            f_fric = 0.0
+        else:
+            f_el, f_ice, f_fric = S.split_force(f, vbar, rv, fel_min, ft2, pw2, hybrid, he,
+                                                w[C_ETA_ICE, l], w[C_INV_ETA_ICE, l],
+                                                w[C_PTH, l], w[C_FT_ICE, l])
+        # ------------------------------------------------------- engine (Eqs. 10-12)
+        fuel_step = 0.0
+        miss = False
+        tmiss = False
+        f_eb = 0.0
+        if ICE:
+            # the engine side's share of braking (drag, auxiliaries), its crank power
+            if TRAC:
+                p_ice = S.engine_traction_side(f_ice, vbar, w[C_INV_ETA_ICE, l], w[C_AUX_ICE, l])
+                h = S.engine_traction_spread(f_ice, v0, u, w[C_INV_ETA_ICE, l])
+                p_min = w[C_PICE_MIN, l]
+                # where the floor lies inside the power range: the exact integral in the fix-up
+                cross = S.floor_crossed(p_ice, h, p_min)
+                pe = p_ice if p_ice > p_min else p_min
+                w[X_H, l] = h
+            else:
+                f_eb, p_ice_c = S.engine_side(f_ice, f_fric, vbar, rv, w[C_INV_ETA_ICE, l],
+                                              w[C_ETA_ICE, l], w[C_AUX_ICE, l], w[C_FDRAG, l])
+                f_fric = f_fric + f_eb
+                p_ice = (p_ice_c if hi else 0.0) if MIXED else p_ice_c
+                pe = S.engine_fuel_power(p_ice, S.engine_power_spread(
+                    f_ice, f_eb, v0, u, w[C_INV_ETA_ICE, l], w[C_ETA_ICE, l]),
+                    S.engine_floor(w[C_PICE_MIN, l], f_eb))
+                cross = False
+            w[X_CROSS, l] = 1.0 if cross else 0.0
+            pn = pe * w[C_INV_PMAX, l]
+            # the engine power changes slowly: last step's Fig. 1 segment usually holds;
+            # where it does not, the fuel of this step is added in the fix-up below
+            miss = hi & ((not ((pn > w[X_XL, l]) & (pn <= w[X_XH, l]))) | cross)
+            eta_e = S.curve_value(pn, w[X_XS, l], w[X_YS, l], w[X_SS, l])
+            fs, q = S.engine_fuel_step(pe, w[C_INV_LHV, l], eta_e, vbar, ds)
+            fuel_step = fs if (hi & (p_ice > 0.0)) else 0.0
+            # a conventional lane's travel time uses the same division (run_one's too);
+            # where its segment missed, the time is added in the fix-up as well
+            if not EL:
+                dt = S.engine_travel_time(ds, eta_e, q)
+                tmiss = miss
+            elif MIXED:
+                conv_lane = hi & (not he)
+                dt = S.engine_travel_time(ds, eta_e, q) if conv_lane else dt
+                tmiss = miss & conv_lane
+            w[X_VBAR, l] = vbar
+            w[X_PICE, l] = p_ice
+            w[X_PE, l] = pe
+            w[X_PN, l] = pn
+            w[X_MISS, l] = 1.0 if miss else 0.0
+            nseg += 1 if miss else 0
+            if EL:
+                below = hybrid & S.ice_below_threshold(p_ice, w[C_PTH, l])
+                w[A_ICE_BELOW, l] += dt if below else 0.0
+        # ---------------------------------------- electric chain (Eqs. 13-18, 28-32)
+        if EL:
+            kappa = w[C_KAPPA, l]
+            beta = w[C_BETA, l]
+            soc = w[A_SOC, l]
+            empty = w[X_EMPTY, l]
+            smin = w[A_SOC_MIN, l]
+            p_elw = f_el * vbar
+            # (traction: P_w >= 0, motor_power's first case)
+            pm = (p_elw * w[C_INV_ETA_EL, l] if IDENT else
+                  S.motor_power(p_elw, w[C_ETA_EL, l], w[C_INV_ETA_EL, l]))
+            x, p_bat = S.battery_power_aux(pm, kappa, beta, w[C_AUX_EL, l])
+            d_motor = S.motor_loss(pm, kappa) * dt
+            d_bloss = S.pack_loss(x, beta) * dt
+            d_trans = S.transmission_loss(pm, p_elw) * dt
+            soc_new = S.soc_after(soc, p_bat, dt, w[C_INV_CAP, l])
+            d_out, d_in, d_reg, d_chg = S.battery_energy_flows(p_bat, dt, f < 0.0)
+            empty_now = (enforce_soc & (empty == 0.0)
+                         & S.runs_empty(soc_new, w[C_SOC_LO, l], p_bat))
+            if ICE:
+                w[A_MOTOR_LOSS, l] += d_motor if he else 0.0
+                w[A_BAT_LOSS, l] += d_bloss if he else 0.0
+                w[A_TRANS_LOSS, l] += d_trans if he else 0.0
+                w[A_EL_WHEEL, l] += f_el * ds if he else 0.0
+                w[A_BAT_OUT, l] += d_out if he else 0.0
+                w[A_BAT_IN, l] -= d_in if he else 0.0
+                w[A_REGEN, l] -= d_reg if he else 0.0
+                w[A_ICE_CHG, l] -= d_chg if he else 0.0
+                empty_now = empty_now & he
+                soc_n = soc_new if he else soc
+            else:
+                w[A_MOTOR_LOSS, l] += d_motor
+                w[A_BAT_LOSS, l] += d_bloss
+                w[A_TRANS_LOSS, l] += d_trans
+                w[A_BAT_OUT, l] += d_out
+                if not TRAC:
+                    # (traction: P_bat = X + beta X^2 >= 0, X >= P_aux >= 0 (validated): none in)
+                    w[A_BAT_IN, l] -= d_in
+                # (regenerated = battery in, no ICE charging, throughput: in the finish)
+                soc_n = soc_new
+            # the battery runs empty (once per lane): its distance in the fix-up below
+            w[X_EMPTY, l] = 1.0 if empty_now else empty
+            w[X_EMPTY_NOW, l] = 1.0 if empty_now else 0.0
+            w[X_SOC_PREV, l] = soc
+            nempty += 1 if empty_now else 0
+            w[A_SOC, l] = soc_n
+            w[A_SOC_MIN, l] = soc_n if soc_n < smin else smin
+        if ICE and EL:
+            # (a conventional block's transmission loss and fuel energy are identities
+            # of the split: set in the finish, as in run_one)
+            d_ti = S.engine_work(f_ice, ds, w[C_INV_ETA_ICE_M1, l])
+            w[A_TRANS_LOSS, l] += d_ti if hi else 0.0
+        if ICE:
+            # (a conventional lane's crank work needs its travel time: where the Fig. 1
+            # segment missed, it is added in the fix-up, with the time)
+            d_eng = S.crank_work(p_ice, dt)
+            eng = w[A_ENGINE, l]
+            if MIXED:
+                w[A_ENGINE, l] = eng if (tmiss | (not hi)) else eng + d_eng
+            else:
+                w[A_ENGINE, l] = eng if tmiss else eng + d_eng
+            if not TRAC:
+                # (traction: no engine drag, no friction brake: += 0 would leave them as they are)
+                d_drag = S.engine_drag_work(f_eb, ds, w[C_ETA_ICE, l], w[C_AUX_ICE, l], dtk)
+                if MIXED:
+                    w[A_ENG_DRAG, l] += d_drag if hi else 0.0
+                else:
+                    w[A_ENG_DRAG, l] += d_drag
+        # ------------------------------------------------------------ energy terms
+        # (rolling and potential do not depend on the speed: set in the finish)
+        w[A_AERO, l] += S.aero_work(w[X_CAERO, l] * ds, v0, a, ds)
+        w[A_KINETIC, l] += S.kinetic_work(w[X_M, l], a, ds)
+        fw = S.wheel_force(w[X_A, l], w[X_B, l], a)
+        fwp = fw >= 0.0
+        w[A_TRACTION, l] += fw * ds if fwp else 0.0
+        w[A_BRAKING, l] -= 0.0 if fwp else fw * ds
+        if not TRAC:
+            w[A_FRICTION, l] -= f_fric * ds
+        fuel = w[A_FUEL, l]
+        if ICE and EL:
+            fuel_e = w[A_FUEL_E, l]
+            w[A_FUEL_E, l] = fuel_e if miss else fuel_e + fuel_step * w[C_LHV, l]
+        w[A_FUEL, l] = fuel if miss else fuel + fuel_step
+        sf = vt - u
+        sh = w[A_SHORT, l]
+        w[A_SHORT, l] = sf if sf > sh else sh
+        t = w[A_T, l]
+        w[A_T, l] = t if tmiss else t + dt
+        w[X_V0, l] = u
+    return nseg, nempty
+
+@njit(cache=True, inline="always", error_model="numpy")
 def _block(params, i0, nl, L, s, v_ref, sin_t, cos_t, dmass, enforce_soc, out, ICE, EL, MIXED):
     """Simulate vehicles ``i0 .. i0+nl-1`` (``nl <= L <= LMAX``) over the cycle.
 
@@ -428,6 +620,7 @@ def _block(params, i0, nl, L, s, v_ref, sin_t, cos_t, dmass, enforce_soc, out, I
         # ------------------------------------------- phase A: requested force, Eq. (6) check
         nfix = 0
         nover = 0
+        nneg = 0
         for l in range(L):
             v0 = w[X_V0, l]
             caero = S.caero_at(w[C_CAERO, l], w[C_CA1, l], w[C_CA2, l], w[C_CA3, l],
@@ -462,6 +655,7 @@ def _block(params, i0, nl, L, s, v_ref, sin_t, cos_t, dmass, enforce_soc, out, I
             w[X_F, l] = f_req
             nfix += 1 if fix else 0
             nover += 1 if over else 0
+            nneg += 1 if ((f_req < 0.0) & live) else 0
         # ------------------------------- phase B: limits (masked Newton), braking clamp, stall
         if nfix > 0:
             nstall = _newton(w, nover, L, vt, ds, inv2ds, ICE, EL) if nover > 0 else 0
@@ -494,155 +688,20 @@ def _block(params, i0, nl, L, s, v_ref, sin_t, cos_t, dmass, enforce_soc, out, I
                 if ndone == L:
                     return
         # ---------- phase C: split of F (Eq. 8), engine and fuel, electric chain, accumulations
-        nseg = 0
-        nempty = 0
-        for l in range(L):
-            v0 = w[X_V0, l]
-            u = w[X_U, l]
-            f = w[X_F, l]
-            vbar, rv, dt, a = S.kinematics(v0, u, ds, inv2ds)
-            dtk = dt
-            if MIXED:
-                hi = w[C_HI, l] > 0.5
-                he = w[C_HE, l] > 0.5
-            else:
-                hi = ICE
-                he = EL
-            hybrid = hi & he
-            # ------------------------------------------- split of F (Eq. 8, Section 2.3)
-            fel_min = 0.0
-            ft2 = 0.0
-            pw2 = 0.0
-            if EL:
-                fm = S.regen_force_min(w[C_FT_EL_REGEN, l], w[C_PW_EL_MIN, l], rv)
-                fel_min = fm if ((w[X_REGEN_OK, l] > 0.5) & ((f < 0.0) | hybrid)) else 0.0
-                ft2 = w[X_FT2, l]
-                pw2 = w[X_PW2, l]
-            f_el, f_ice, f_fric = S.split_force(f, vbar, rv, fel_min, ft2, pw2, hybrid, he,
-                                                w[C_ETA_ICE, l], w[C_INV_ETA_ICE, l], w[C_PTH, l],
-                                                w[C_FT_ICE, l])
-            # ------------------------------------------------------- engine (Eqs. 10-12)
-            fuel_step = 0.0
-            miss = False
-            tmiss = False
-            f_eb = 0.0
-            if ICE:
-                # the engine side's share of braking (drag, auxiliaries), its crank power
-                f_eb, p_ice_c = S.engine_side(f_ice, f_fric, vbar, rv, w[C_INV_ETA_ICE, l],
-                                              w[C_ETA_ICE, l], w[C_AUX_ICE, l], w[C_FDRAG, l])
-                f_fric = f_fric + f_eb
-                p_ice = (p_ice_c if hi else 0.0) if MIXED else p_ice_c
-                pe = S.engine_fuel_power(p_ice, S.engine_power_spread(
-                    f_ice, f_eb, v0, u, w[C_INV_ETA_ICE, l], w[C_ETA_ICE, l]),
-                    S.engine_floor(w[C_PICE_MIN, l], f_eb))
-                pn = pe * w[C_INV_PMAX, l]
-                # the engine power changes slowly: last step's Fig. 1 segment usually holds;
-                # where it does not, the fuel of this step is added in the fix-up below
-                miss = hi & (not ((pn > w[X_XL, l]) & (pn <= w[X_XH, l])))
-                eta_e = S.curve_value(pn, w[X_XS, l], w[X_YS, l], w[X_SS, l])
-                fs, q = S.engine_fuel_step(pe, w[C_INV_LHV, l], eta_e, vbar, ds)
-                fuel_step = fs if (hi & (p_ice > 0.0)) else 0.0
-                # a conventional lane's travel time uses the same division (run_one's too);
-                # where its segment missed, the time is added in the fix-up as well
-                if not EL:
-                    dt = S.engine_travel_time(ds, eta_e, q)
-                    tmiss = miss
-                elif MIXED:
-                    conv_lane = hi & (not he)
-                    dt = S.engine_travel_time(ds, eta_e, q) if conv_lane else dt
-                    tmiss = miss & conv_lane
-                w[X_VBAR, l] = vbar
-                w[X_PICE, l] = p_ice
-                w[X_PE, l] = pe
-                w[X_PN, l] = pn
-                w[X_MISS, l] = 1.0 if miss else 0.0
-                nseg += 1 if miss else 0
-                if EL:
-                    below = hybrid & S.ice_below_threshold(p_ice, w[C_PTH, l])
-                    w[A_ICE_BELOW, l] += dt if below else 0.0
-            # ---------------------------------------- electric chain (Eqs. 13-18, 28-32)
-            if EL:
-                kappa = w[C_KAPPA, l]
-                beta = w[C_BETA, l]
-                soc = w[A_SOC, l]
-                empty = w[X_EMPTY, l]
-                smin = w[A_SOC_MIN, l]
-                p_elw = f_el * vbar
-                pm = S.motor_power(p_elw, w[C_ETA_EL, l], w[C_INV_ETA_EL, l])
-                x, p_bat = S.battery_power_aux(pm, kappa, beta, w[C_AUX_EL, l])
-                d_motor = S.motor_loss(pm, kappa) * dt
-                d_bloss = S.pack_loss(x, beta) * dt
-                d_trans = S.transmission_loss(pm, p_elw) * dt
-                soc_new = S.soc_after(soc, p_bat, dt, w[C_INV_CAP, l])
-                d_out, d_in, d_reg, d_chg = S.battery_energy_flows(p_bat, dt, f < 0.0)
-                empty_now = (enforce_soc & (empty == 0.0)
-                             & S.runs_empty(soc_new, w[C_SOC_LO, l], p_bat))
-                if ICE:
-                    w[A_MOTOR_LOSS, l] += d_motor if he else 0.0
-                    w[A_BAT_LOSS, l] += d_bloss if he else 0.0
-                    w[A_TRANS_LOSS, l] += d_trans if he else 0.0
-                    w[A_EL_WHEEL, l] += f_el * ds if he else 0.0
-                    w[A_BAT_OUT, l] += d_out if he else 0.0
-                    w[A_BAT_IN, l] -= d_in if he else 0.0
-                    w[A_REGEN, l] -= d_reg if he else 0.0
-                    w[A_ICE_CHG, l] -= d_chg if he else 0.0
-                    empty_now = empty_now & he
-                    soc_n = soc_new if he else soc
-                else:
-                    w[A_MOTOR_LOSS, l] += d_motor
-                    w[A_BAT_LOSS, l] += d_bloss
-                    w[A_TRANS_LOSS, l] += d_trans
-                    w[A_BAT_OUT, l] += d_out
-                    w[A_BAT_IN, l] -= d_in
-                    # (regenerated = battery in, no ICE charging, throughput: in the finish)
-                    soc_n = soc_new
-                # the battery runs empty (once per lane): its distance in the fix-up below
-                w[X_EMPTY, l] = 1.0 if empty_now else empty
-                w[X_EMPTY_NOW, l] = 1.0 if empty_now else 0.0
-                w[X_SOC_PREV, l] = soc
-                nempty += 1 if empty_now else 0
-                w[A_SOC, l] = soc_n
-                w[A_SOC_MIN, l] = soc_n if soc_n < smin else smin
-            if ICE and EL:
-                # (a conventional block's transmission loss and fuel energy are identities
-                # of the split: set in the finish, as in run_one)
-                d_ti = S.engine_work(f_ice, ds, w[C_INV_ETA_ICE_M1, l])
-                w[A_TRANS_LOSS, l] += d_ti if hi else 0.0
-            if ICE:
-                d_eng = S.crank_work(p_ice, ds, rv)
-                d_drag = S.engine_drag_work(f_eb, ds, w[C_ETA_ICE, l], w[C_AUX_ICE, l], dtk)
-                if MIXED:
-                    w[A_ENGINE, l] += d_eng if hi else 0.0
-                    w[A_ENG_DRAG, l] += d_drag if hi else 0.0
-                else:
-                    w[A_ENGINE, l] += d_eng
-                    w[A_ENG_DRAG, l] += d_drag
-            # ------------------------------------------------------------ energy terms
-            # (rolling and potential do not depend on the speed: set in the finish)
-            w[A_AERO, l] += S.aero_work(w[X_CAERO, l] * ds, v0, a, ds)
-            w[A_KINETIC, l] += S.kinetic_work(w[X_M, l], a, ds)
-            fw = S.wheel_force(w[X_A, l], w[X_B, l], a)
-            fwp = fw >= 0.0
-            w[A_TRACTION, l] += fw * ds if fwp else 0.0
-            w[A_BRAKING, l] -= 0.0 if fwp else fw * ds
-            w[A_FRICTION, l] -= f_fric * ds
-            fuel = w[A_FUEL, l]
-            if ICE and EL:
-                fuel_e = w[A_FUEL_E, l]
-                w[A_FUEL_E, l] = fuel_e if miss else fuel_e + fuel_step * w[C_LHV, l]
-            w[A_FUEL, l] = fuel if miss else fuel + fuel_step
-            sf = vt - u
-            sh = w[A_SHORT, l]
-            w[A_SHORT, l] = sf if sf > sh else sh
-            t = w[A_T, l]
-            w[A_T, l] = t if tmiss else t + dt
-            w[X_V0, l] = u
+        if (not MIXED) and nneg == 0:
+            nseg, nempty = _phase_c(w, L, ds, inv2ds, vt, enforce_soc, ICE, EL, MIXED, True)
+        else:
+            nseg, nempty = _phase_c(w, L, ds, inv2ds, vt, enforce_soc, ICE, EL, MIXED, False)
         # -------- fix-up: the Fig. 1 segment changed (scalar search), then this step's fuel
         if ICE and nseg > 0:
             for l in range(L):
                 if w[X_MISS, l] == 0.0:
                     continue
                 nseg -= 1
+                if w[X_CROSS, l] != 0.0:
+                    # traction with the fuel floor inside the power range: its exact integral
+                    w[X_PE, l] = S.engine_fuel_power(w[X_PICE, l], w[X_H, l], w[C_PICE_MIN, l])
+                    w[X_PN, l] = w[X_PE, l] * w[C_INV_PMAX, l]
                 pn = w[X_PN, l]
                 ne = int(w[C_NE, l])
                 ex = w[R_EX:R_EX + ETA_MAX_POINTS, l]
@@ -660,7 +719,9 @@ def _block(params, i0, nl, L, s, v_ref, sin_t, cos_t, dmass, enforce_soc, out, I
                 fuel_step = fs if (hi and w[X_PICE, l] > 0.0) else 0.0
                 conv_lane = (not EL) or (MIXED and hi and w[C_HE, l] < 0.5)
                 if conv_lane:
-                    w[A_T, l] += S.engine_travel_time(ds, eta_e, q)
+                    dt = S.engine_travel_time(ds, eta_e, q)
+                    w[A_T, l] += dt
+                    w[A_ENGINE, l] += S.crank_work(w[X_PICE, l], dt)
                 if EL:
                     w[A_FUEL_E, l] += fuel_step * w[C_LHV, l]
                 w[A_FUEL, l] += fuel_step

@@ -289,7 +289,8 @@ def test_memory_guard(tmp_path, monkeypatch):
     monkeypatch.setattr(grid_mod, "MAX_GRID_POINTS", 100)
     good = tmp_path / "good.csv"
     good.write_text(_good())
-    _raises(good, OperatingCycle.from_csv, ["501 grid points"])
+    # (5 km; above 60 km/h its segments stretch, grid.stretch_step: 452 points, not 501)
+    _raises(good, OperatingCycle.from_csv, ["452 grid points"])
     assert OperatingCycle.from_csv(good, step_m=100).n_points < 100
     vdri = tmp_path / "g.vdri"
     vdri.write_text(VDRI + "0,0,0,2\n1,60,0,0\n5000,0,0,0\n")
@@ -404,7 +405,9 @@ def test_cycle_resources():
     b = OperatingCycle.from_vdri(VECTO / "LongHaul.vdri")
     assert a.name == "LongHaul" and np.array_equal(a.speed_ref_mps, b.speed_ref_mps)
     assert np.array_equal(OperatingCycle.from_file("LongHaul").grade, b.grade)
-    assert OperatingCycle.from_resource("longhaul.vdri", step_m=20.0).step_m == pytest.approx(20.0, rel=1e-3)
+    # the longest segment: 20 m, stretched on LongHaul's 85 km/h stretches (grid.stretch_step)
+    assert OperatingCycle.from_resource("longhaul.vdri", step_m=20.0).step_m == pytest.approx(
+        20.0 * 85.0 / 60.0, rel=1e-3)
     with pytest.raises(InputError) as exc:
         OperatingCycle.from_file("LongHual")
     assert str(exc.value).startswith("LongHual: ") and ", ".join(names) in str(exc.value)

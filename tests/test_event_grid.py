@@ -11,6 +11,7 @@ from vehicle_model import OperatingCycle, load_preset, simulate
 from vehicle_model import _step as S
 from vehicle_model.cycle import Node
 from vehicle_model.errors import InputError
+from vehicle_model.grid import STEP_SPEED_MPS, STEP_STRETCH_MAX, event_grid, stretch_step
 from vehicle_model.mission import simulate_mission
 from vehicle_model.params import report_model
 from vehicle_model.road_load import crosswind_drag_area_m2, resistance_force_n
@@ -65,6 +66,43 @@ def test_urban_vecto_cycles_converge_at_default_step(cycle, name):
     a = simulate(v, OperatingCycle.from_resource(cycle), trace=False).summary
     b = simulate(v, OperatingCycle.from_resource(cycle, step_m=0.5), trace=False).summary
     assert _worst(a, b) < 0.005
+
+
+def test_stretch_step_closed_form():
+    """``step`` up to 60 km/h, then ``step v / 60 km/h`` (0.6 s at 10 m), at most 1.5 steps."""
+    v = np.array([0.0, 5.0, STEP_SPEED_MPS, 20.0, 25.0, 40.0, np.nan])
+    got = stretch_step(10.0, v)
+    want = [10.0, 10.0, 10.0, 10.0 * 20.0 / STEP_SPEED_MPS, 15.0, 15.0, 10.0]
+    assert got == pytest.approx(want, rel=1e-15)
+    assert stretch_step(0.5, 40.0) == pytest.approx(0.5 * STEP_STRETCH_MAX)
+
+
+def test_event_grid_stretches_fast_stretches_only():
+    """A 1 km stretch at 30 km/h, then 1 km at 80 km/h: equal segments <= 10 m, then <= 13.3 m;
+    the event at 1000 m stays a point; without target speeds, <= 10 m everywhere."""
+    speed = lambda x: np.where(np.asarray(x) < 1000.0, 30 / 3.6, 80 / 3.6)  # noqa: E731
+    g = event_grid(2000.0, 10.0, [1000.0], "t", speed_at=speed)
+    assert 1000.0 in g and g[0] == 0.0 and g[-1] == 2000.0
+    ds = np.diff(g)
+    slow, fast = ds[g[:-1] < 1000.0], ds[g[:-1] >= 1000.0]
+    assert slow.max() <= 10.0 + 1e-9 and slow.size == 100
+    limit = 10.0 * (80 / 3.6) / STEP_SPEED_MPS
+    assert fast.max() <= limit + 1e-9 and fast.size == int(np.ceil(1000.0 / limit))
+    assert np.diff(event_grid(2000.0, 10.0, [1000.0], "t")).max() <= 10.0 + 1e-9
+
+
+@pytest.mark.parametrize("cycle", ["LongHaul", "RegionalDelivery", "Interurban", "Coach"])
+def test_fast_vecto_cycles_converge_at_default_step(cycle):
+    """The cycles where the default grid stretches (above 60 km/h): within 0.5 % of a grid
+    whose segments are all <= 0.5 m (fuel, kWh/km, time on road), every preset kind."""
+    a = OperatingCycle.from_resource(cycle)
+    b = OperatingCycle.from_resource(cycle, step_m=0.5 / STEP_STRETCH_MAX)
+    assert np.diff(b.distance_m).max() <= 0.5 + 1e-9
+    assert 10.0 < a.step_m <= 10.0 * STEP_STRETCH_MAX + 1e-9     # the default grid stretches
+    for name in PRESETS:
+        v = load_preset(name)
+        assert _worst(simulate(v, a, trace=False).summary,
+                      simulate(v, b, trace=False).summary) < 0.005, name
 
 
 @pytest.mark.parametrize("p_lo, p_hi", [(0.0, 40e3), (5e3, 18e3), (20e3, 60e3), (0.0, 10e3)])

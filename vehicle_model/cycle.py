@@ -355,7 +355,9 @@ class OperatingCycle:
         if step_m is not None:
             stops = [float(n.distance_m) for n in nodes if isinstance(n, Node)]
             events = np.concatenate([d, stops, stop_midpoints(stops)])
-            grid = event_grid(d[-1], step_m, events, where)
+            # (a faster stretch gets longer segments: grid.stretch_step)
+            grid = event_grid(d[-1], step_m, events, where,
+                              speed_at=lambda x: np.interp(x, d, v))
             elev_g = np.interp(grid, d, elev)
             v_g = np.interp(grid, d, v)
             lim_g = np.interp(grid, d, lim)

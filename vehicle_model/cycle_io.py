@@ -273,8 +273,11 @@ def vdri_cycle(cls, path, step_m, **kwargs):
     vchange = np.nonzero(np.diff(v_hold) != 0.0)[0] + 1
     stops_at = np.where(s[stop > 0] >= length, length, s[stop > 0])
     standstills = np.append(stops_at, length) if v[-1] <= 0 else stops_at
+    # (a faster stretch gets longer segments: grid.stretch_step)
     grid = event_grid(length, step_m, np.concatenate([s[vchange], stops_at,
-                                                      stop_midpoints(standstills)]), where)
+                                                      stop_midpoints(standstills)]), where,
+                      speed_at=lambda x: v_hold[np.clip(np.searchsorted(s, x, side="right") - 1,
+                                                        0, s.size - 1)])
     # exact elevation: the gradient holds from its row to the next, z piecewise linear
     g_row = gpct / 100.0
     slope = g_row / np.sqrt(1.0 + g_row**2)          # dz/ds along the road

@@ -7,7 +7,12 @@ length ``ds = s[k+1] - s[k]``, so a grid may have segments of any length.
   cycle (a target-speed breakpoint, a stop, a speed-limit change, the ends of a
   short dip) is a grid point, and each stretch between two events is divided
   into equal segments no longer than ``step_m`` (:func:`uniform_grid` on that
-  stretch). Nothing the cycle says happens between two grid points.
+  stretch). Nothing the cycle says happens between two grid points. Given the
+  stretches' target speeds (the VECTO and CSV readers pass them), a stretch
+  faster than :data:`STEP_SPEED_MPS` gets proportionally longer segments, up to
+  :data:`STEP_STRETCH_MAX` times ``step_m`` (:func:`stretch_step`): the grid
+  resolves time, as time-step models do, where a fixed length would spend its
+  points on fast, steady driving.
 * :func:`uniform_grid`: equal segments only.
 
 Neither grid extends the route past its own end:
@@ -32,11 +37,20 @@ import numpy as np
 from vehicle_model.errors import InputError
 
 __all__ = ["DEFAULT_STEP_M", "MAX_GRID_POINTS", "MIN_CYCLE_LENGTH_M", "GRID_BYTES_PER_POINT",
-           "MIN_SEGMENT_M", "check_step", "check_grid_size", "uniform_grid", "event_grid",
-           "nearest_index"]
+           "MIN_SEGMENT_M", "STEP_SPEED_MPS", "STEP_STRETCH_MAX", "check_step", "check_grid_size",
+           "uniform_grid", "event_grid", "stretch_step", "nearest_index"]
 
 #: default grid step [m]
 DEFAULT_STEP_M = 10.0
+#: up to this target speed a segment is at most ``step_m`` long [m/s]: 60 km/h, where the
+#: default 10 m take 0.6 s (:func:`stretch_step`)
+STEP_SPEED_MPS = 60.0 / 3.6
+#: the longest segment of a fast stretch, in steps: 1.5 ``step_m`` from 90 km/h on.
+#: Assumption, measured (docs/model.md, "Event-exact grid"): with 10 m the nine VECTO
+#: cycles stay within 0.5 % of a 0.5 m grid for every preset (worst 0.46 %, Suburban,
+#: hybrid; 0.44 % at uniform 10 m); LongHaul needs 28 % fewer points. 2 steps (20 m)
+#: moved Coach by 0.55 %.
+STEP_STRETCH_MAX = 1.5
 #: most points a grid may have. Reason: a simulation with its trace needs about
 #: :data:`GRID_BYTES_PER_POINT` per point (measured: 2,000 km at 1 m = 2e6 points
 #: used 1.1 GB, 4e6 points 2.0 GB), so 1e7 points is about 5 GB: 10,000 km at
@@ -157,8 +171,21 @@ def uniform_grid(length_m: float, step_m, where: str) -> tuple[np.ndarray, float
     return grid, h
 
 
-def event_grid(length_m: float, step_m, events, where: str) -> np.ndarray:
-    """The grid ``0 .. length_m`` through every event, no segment longer than ``step_m``.
+def stretch_step(step_m: float, speed_mps) -> np.ndarray:
+    """Longest segment of a stretch driven at target speed ``speed_mps`` [m].
+
+    ``step_m`` up to :data:`STEP_SPEED_MPS`, then proportional to the speed (a segment
+    lasts at most ``step_m / STEP_SPEED_MPS``: 0.6 s at the default 10 m), at most
+    :data:`STEP_STRETCH_MAX` ``step_m``. Halving ``step_m`` halves every segment, so a
+    step study converges as with equal segments.
+    """
+    v = np.nan_to_num(np.asarray(speed_mps, dtype=np.float64), nan=0.0)
+    return step_m * np.clip(v / STEP_SPEED_MPS, 1.0, STEP_STRETCH_MAX)
+
+
+def event_grid(length_m: float, step_m, events, where: str, speed_at=None) -> np.ndarray:
+    """The grid ``0 .. length_m`` through every event, no segment longer than ``step_m``
+    (or, given ``speed_at``, than :func:`stretch_step` of the stretch's target speed).
 
     Parameters
     ----------
@@ -172,13 +199,16 @@ def event_grid(length_m: float, step_m, events, where: str) -> np.ndarray:
         :data:`MIN_SEGMENT_M` to the previous one are merged into it.
     where : str
         Prefix of error messages.
+    speed_at : callable, optional
+        Target speed [m/s] at given distances [m] (evaluated at each stretch's middle);
+        None: segments no longer than ``step_m`` everywhere.
 
     Returns
     -------
     numpy.ndarray
         Increasing distances from 0 to ``L``: the events, and between two
         consecutive events the points of :func:`uniform_grid` on that stretch
-        (equal segments no longer than ``step_m``; the requested step itself
+        (equal segments no longer than the stretch's step; the requested step itself
         where the stretch is a whole number of steps).
     """
     step = check_step(step_m, where)
@@ -190,8 +220,10 @@ def event_grid(length_m: float, step_m, events, where: str) -> np.ndarray:
         ev = ev[keep]
     knots = np.concatenate([[0.0], ev, [length]])
     gaps = np.diff(knots)
+    if speed_at is not None:
+        step = stretch_step(step, speed_at(0.5 * (knots[:-1] + knots[1:])))
     counts = np.maximum(np.ceil(gaps / step - 1e-9), 1.0)
-    check_grid_size(float(counts.sum()) + 1.0, f"at step_m {step:g} m", where, length)
+    check_grid_size(float(counts.sum()) + 1.0, f"at step_m {float(step_m):g} m", where, length)
     counts = counts.astype(np.int64)
     # equal parts of each stretch; the stretch's end is its next knot exactly
     idx = np.repeat(np.arange(gaps.size), counts)

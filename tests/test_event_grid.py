@@ -91,10 +91,12 @@ def test_event_grid_stretches_fast_stretches_only():
     assert np.diff(event_grid(2000.0, 10.0, [1000.0], "t")).max() <= 10.0 + 1e-9
 
 
-@pytest.mark.parametrize("cycle", ["LongHaul", "RegionalDelivery", "Interurban", "Coach"])
-def test_fast_vecto_cycles_converge_at_default_step(cycle):
-    """The cycles where the default grid stretches (above 60 km/h): within 0.5 % of a grid
-    whose segments are all <= 0.5 m (fuel, kWh/km, time on road), every preset kind."""
+@pytest.mark.parametrize("cycle", ["LongHaul", "RegionalDelivery", "Interurban", "Coach",
+                                   "Construction", "HeavyUrban"])
+def test_other_vecto_cycles_converge_at_default_step(cycle):
+    """The VECTO cycles beside the urban ones (the default grid stretches above 60 km/h):
+    within 0.5 % of a grid whose segments are all <= 0.5 m (fuel, kWh/km, time on road),
+    every preset."""
     a = OperatingCycle.from_resource(cycle)
     b = OperatingCycle.from_resource(cycle, step_m=0.5 / STEP_STRETCH_MAX)
     assert np.diff(b.distance_m).max() <= 0.5 + 1e-9

@@ -331,31 +331,52 @@ def _setup(w, params, i0, nl, L):
 def _newton(w, nover, L, vt, ds, inv2ds, ICE, EL):
     """Phase B: the limited lanes' Newton solve (Eq. 5, second case) as a masked SIMD loop.
 
-    The limited lanes are first compacted (to a multiple of 8 SIMD lanes, pad lanes
-    inactive). A lane stops exactly where run_one's loop breaks (a stopped lane keeps
+    Where at most half the lanes are limited, they are first compacted (to a multiple of
+    8 SIMD lanes, pad lanes inactive); otherwise they stay in place and the others are
+    inactive (the copies are then contiguous, vectorised). A lane stops exactly where run_one's loop breaks (a stopped lane keeps
     its state by selects), so each lane performs run_one's iteration sequence. Then the
     force on the limit at the solved speed, or a stall. Returns the number of stalls.
     """
-    j = 0
-    for l in range(L):
-        if w[X_OVER, l] != 0.0:
-            w[Y_IDX, j] = l
-            j += 1
-    npad = (nover + 7) // 8 * 8
-    for j in range(npad):
-        l = int(w[Y_IDX, j if j < nover else 0])
-        w[Y_LIVE, j] = 1.0 if j < nover else 0.0
-        w[Y_ACT, j] = 1.0 if j < nover else 0.0
-        w[Y_OK, j] = 1.0
-        w[Y_V0, j] = w[X_V0, l]
-        w[Y_A, j] = w[X_A, l]
-        w[Y_B, j] = w[X_B, l]
-        w[Y_U, j] = vt
-        w[Y_F, j] = w[X_F, l]
-        w[Y_FT1, j] = w[C_FT_ICE, l]
-        w[Y_PW1, j] = w[C_PW_ICE, l]
-        w[Y_FT2, j] = w[X_FT2, l]
-        w[Y_PW2, j] = w[X_PW2, l]
+    # most limited steps limit (nearly) every lane, since a block's lanes share the cycle:
+    # then the lanes stay in place (contiguous copies, vectorised; the others inactive)
+    dense = 2 * nover > L
+    if dense:
+        npad = L
+        for j in range(L):
+            live = w[X_OVER, j] != 0.0
+            w[Y_LIVE, j] = 1.0 if live else 0.0
+            w[Y_ACT, j] = 1.0 if live else 0.0
+            w[Y_OK, j] = 1.0
+            w[Y_V0, j] = w[X_V0, j]
+            w[Y_A, j] = w[X_A, j]
+            w[Y_B, j] = w[X_B, j]
+            w[Y_U, j] = vt
+            w[Y_F, j] = w[X_F, j]
+            w[Y_FT1, j] = w[C_FT_ICE, j]
+            w[Y_PW1, j] = w[C_PW_ICE, j]
+            w[Y_FT2, j] = w[X_FT2, j]
+            w[Y_PW2, j] = w[X_PW2, j]
+    else:
+        j = 0
+        for l in range(L):
+            if w[X_OVER, l] != 0.0:
+                w[Y_IDX, j] = l
+                j += 1
+        npad = (nover + 7) // 8 * 8
+        for j in range(npad):
+            l = int(w[Y_IDX, j if j < nover else 0])
+            w[Y_LIVE, j] = 1.0 if j < nover else 0.0
+            w[Y_ACT, j] = 1.0 if j < nover else 0.0
+            w[Y_OK, j] = 1.0
+            w[Y_V0, j] = w[X_V0, l]
+            w[Y_A, j] = w[X_A, l]
+            w[Y_B, j] = w[X_B, l]
+            w[Y_U, j] = vt
+            w[Y_F, j] = w[X_F, l]
+            w[Y_FT1, j] = w[C_FT_ICE, l]
+            w[Y_PW1, j] = w[C_PW_ICE, l]
+            w[Y_FT2, j] = w[X_FT2, l]
+            w[Y_PW2, j] = w[X_PW2, l]
     for j in range(npad):
         w[Y_U, j] = S.newton_start(w[Y_V0, j], w[Y_A, j], w[Y_B, j], vt, w[Y_FT1, j], w[Y_PW1, j],
                                    w[Y_FT2, j], w[Y_PW2, j], inv2ds, ICE, EL)
@@ -386,6 +407,15 @@ def _newton(w, nover, L, vt, ds, inv2ds, ICE, EL):
         w[Y_F, j] = f_lim if lim else w[Y_F, j]
         w[Y_STALL, j] = 1.0 if (live & (not ok2)) else 0.0
     nstall = 0
+    if dense:
+        for j in range(L):
+            live = w[Y_LIVE, j] != 0.0
+            w[X_U, j] = w[Y_U, j] if live else w[X_U, j]
+            w[X_F, j] = w[Y_F, j] if live else w[X_F, j]
+            st = w[Y_STALL, j]            # (0 where not live; X_STALL is 0 between stalls)
+            w[X_STALL, j] = st
+            nstall += 1 if st != 0.0 else 0
+        return nstall
     for j in range(nover):
         l = int(w[Y_IDX, j])
         w[X_U, l] = w[Y_U, j]

@@ -27,6 +27,7 @@ from test_event_grid import stop_and_go_cycle  # noqa: E402
 from vehicle_model import OperatingCycle, load_preset, simulate  # noqa: E402
 from vehicle_model.cycle import cycle_resources  # noqa: E402
 from vehicle_model.engine import fuel_rate_kgps  # noqa: E402
+from vehicle_model.grid import STEP_STRETCH_MAX  # noqa: E402
 from vehicle_model.params import report_model  # noqa: E402
 
 VECTO = ROOT / "vehicle_model" / "data" / "vecto"
@@ -75,9 +76,10 @@ def presets_table(cycles):
 
 
 def convergence_table():
-    print("## Default grid (10 m, event-exact) against a 0.5 m grid\n")
-    print("Δ = (default − 0.5 m) / 0.5 m; fuel L/100 km, battery kWh/km, time on road.\n")
-    print("| cycle | points (default / 0.5 m) | preset | fuel Δ | kWh/km Δ | time Δ |")
+    print("## Default grid (10 m, event-exact, up to 15 m above 60 km/h) against a ≤ 0.5 m grid\n")
+    print("Δ = (default − fine) / fine; fuel L/100 km, battery kWh/km, time on road; the fine "
+          f"grid at `step_m` 0.5 / {STEP_STRETCH_MAX:g}, so that no segment is longer than 0.5 m.\n")
+    print("| cycle | points (default / ≤ 0.5 m) | preset | fuel Δ | kWh/km Δ | time Δ |")
     print("|---|---|---|---|---|---|")
     tmp = Path(tempfile.mkdtemp()) / "StopAndGo.vdri"
     tmp.write_text(stop_and_go_cycle())
@@ -87,7 +89,7 @@ def convergence_table():
             if name == "StopAndGo":
                 return OperatingCycle.from_vdri(tmp, step_m=step)
             return OperatingCycle.from_resource(name, step_m=step)
-        a_c, b_c = read(10.0), read(0.5)
+        a_c, b_c = read(10.0), read(0.5 / STEP_STRETCH_MAX)
         for p in PRESETS:
             v = load_preset(p)
             a = simulate(v, a_c, trace=False).summary

@@ -270,6 +270,13 @@ def run_scenario_evaluate(args) -> int:
     # traces only for the outputs that show them (-o, --plot, --html): a table or --json needs
     # the summaries alone (building 300 traces cost more than the SUMO run, docs/traffic.md)
     traces = outdir is not None or plot_dir is not None or getattr(args, "html", None) is not None
+    if args.soc_initial is not None:
+        # every truck departs at --soc-initial: in the SUMO run (the coupled driver's limits),
+        # the comparison with none and the evaluation alike
+        from dataclasses import replace
+
+        scenario = replace(scenario, trucks=tuple(replace(c, soc_initial=float(args.soc_initial))
+                                                  for c in scenario.trucks))
     scenario, comparison, missions = _traffic(args, scenario, trace=traces)
     evaluations = _evaluate(scenario, args.soc_initial, traces, missions)
     failed = [ev for ev in evaluations if not ev.ok]

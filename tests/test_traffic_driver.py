@@ -237,3 +237,30 @@ def test_cli_driver_flag_and_cause_table(hilly, capsys):
         main(["evaluate", "-n", str(hilly), "-r", str(rou), "--driver", "sumo"])
     assert exc.value.code == 2
     assert "--driver goes with --traffic" in capsys.readouterr().err
+
+
+def test_cli_soc_initial_reaches_the_sumo_run_and_the_comparison(hilly, capsys, monkeypatch):
+    """``--soc-initial`` overrides the vType's ``truck_energy.soc_initial`` (0.6) in the SUMO run
+    (the coupled driver's limits), in the comparison with ``none`` and in the evaluation."""
+    import json
+
+    import sumo_bridge.traffic as T
+    from sumo_bridge.cli import main
+
+    seen = {}
+    original = T.compare_to_none
+
+    def spy(runs, *a, **kw):
+        seen.update({vid: run.soc_initial for vid, run in runs.items()})
+        return original(runs, *a, **kw)
+
+    monkeypatch.setattr(T, "compare_to_none", spy)
+    rou = _routes(hilly, MISSION.format(id="bev_s", t="bev", dep=0, vs=0), "soc.rou.xml")
+    assert main(["evaluate", "-n", str(hilly), "-r", str(rou), "--traffic", "coupled",
+                 "--soc-initial", "0.9", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert seen == {"bev_s": 0.9}
+    (truck,) = doc["trucks"]
+    assert truck["soc_initial"] == pytest.approx(0.9)
+    row = doc["traffic_comparison"][0]
+    assert row["status"] == "ok"

@@ -328,6 +328,25 @@ def _setup(w, params, i0, nl, L):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def _newton_lane(w, j, l, live, vt):
+    """Lane ``l``'s state into column ``j`` of the Newton rows (``Y_*``), active if ``live``.
+
+    numba-inlined (its copy loops must see ``j == l`` to be vectorised)."""
+    w[Y_LIVE, j] = 1.0 if live else 0.0
+    w[Y_ACT, j] = 1.0 if live else 0.0
+    w[Y_OK, j] = 1.0
+    w[Y_V0, j] = w[X_V0, l]
+    w[Y_A, j] = w[X_A, l]
+    w[Y_B, j] = w[X_B, l]
+    w[Y_U, j] = vt
+    w[Y_F, j] = w[X_F, l]
+    w[Y_FT1, j] = w[C_FT_ICE, l]
+    w[Y_PW1, j] = w[C_PW_ICE, l]
+    w[Y_FT2, j] = w[X_FT2, l]
+    w[Y_PW2, j] = w[X_PW2, l]
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def _newton(w, nover, L, vt, ds, inv2ds, ICE, EL):
     """Phase B: the limited lanes' Newton solve (Eq. 5, second case) as a masked SIMD loop.
 
@@ -343,19 +362,7 @@ def _newton(w, nover, L, vt, ds, inv2ds, ICE, EL):
     if dense:
         npad = L
         for j in range(L):
-            live = w[X_OVER, j] != 0.0
-            w[Y_LIVE, j] = 1.0 if live else 0.0
-            w[Y_ACT, j] = 1.0 if live else 0.0
-            w[Y_OK, j] = 1.0
-            w[Y_V0, j] = w[X_V0, j]
-            w[Y_A, j] = w[X_A, j]
-            w[Y_B, j] = w[X_B, j]
-            w[Y_U, j] = vt
-            w[Y_F, j] = w[X_F, j]
-            w[Y_FT1, j] = w[C_FT_ICE, j]
-            w[Y_PW1, j] = w[C_PW_ICE, j]
-            w[Y_FT2, j] = w[X_FT2, j]
-            w[Y_PW2, j] = w[X_PW2, j]
+            _newton_lane(w, j, j, w[X_OVER, j] != 0.0, vt)
     else:
         j = 0
         for l in range(L):
@@ -364,19 +371,7 @@ def _newton(w, nover, L, vt, ds, inv2ds, ICE, EL):
                 j += 1
         npad = (nover + 7) // 8 * 8
         for j in range(npad):
-            l = int(w[Y_IDX, j if j < nover else 0])
-            w[Y_LIVE, j] = 1.0 if j < nover else 0.0
-            w[Y_ACT, j] = 1.0 if j < nover else 0.0
-            w[Y_OK, j] = 1.0
-            w[Y_V0, j] = w[X_V0, l]
-            w[Y_A, j] = w[X_A, l]
-            w[Y_B, j] = w[X_B, l]
-            w[Y_U, j] = vt
-            w[Y_F, j] = w[X_F, l]
-            w[Y_FT1, j] = w[C_FT_ICE, l]
-            w[Y_PW1, j] = w[C_PW_ICE, l]
-            w[Y_FT2, j] = w[X_FT2, l]
-            w[Y_PW2, j] = w[X_PW2, l]
+            _newton_lane(w, j, int(w[Y_IDX, j if j < nover else 0]), j < nover, vt)
     for j in range(npad):
         w[Y_U, j] = S.newton_start(w[Y_V0, j], w[Y_A, j], w[Y_B, j], vt, w[Y_FT1, j], w[Y_PW1, j],
                                    w[Y_FT2, j], w[Y_PW2, j], inv2ds, ICE, EL)

@@ -1,7 +1,7 @@
 """Print the validation tables of docs/validation.md (run from the repository root).
 
 ``python docs/make_validation.py [--quick]``: the presets on the VECTO cycles;
-the default grid against a 0.5 m grid on every shipped VECTO cycle and a
+the default grid against a grid of segments ≤ 0.5 m on every shipped VECTO cycle and a
 stop-and-go cycle (``--quick`` skips it, it takes minutes); the
 conventional-40t-vecto truck beside VECTO's own declaration result for the same
 truck and payload (vehicle_model/data/vecto/generic_Class5_Tractor_DECL.vsum.csv),
@@ -107,32 +107,34 @@ def convergence_table():
 
 
 def sumo_convergence_table():
-    """The default grid against a 0.5 m grid on every truck of every shipped SUMO scenario."""
+    """The default grid against a ≤ 0.5 m grid on every truck of every shipped SUMO scenario."""
     import warnings
 
     from sumo_bridge.resources import main_configuration, shipped_scenarios
     from sumo_bridge.scenario import evaluate_scenario, load_scenario
 
-    print("## SUMO routes: default grid (10 m, event-exact) against a 0.5 m grid\n")
+    print("## SUMO routes: default grid (10 m, event-exact, up to 15 m above 60 km/h) against a "
+          "≤ 0.5 m grid\n")
     print("Every truck of every shipped scenario (`--traffic none`, its own vehicle); Δ = (default "
-          "− 0.5 m) / 0.5 m of the mission's fuel [L] or battery energy [kWh] and trip time; the "
+          "− fine) / fine of the mission's fuel [L] or battery energy [kWh] and trip time; the "
           "largest |Δ| over the scenario's trucks.\n")
-    print("| scenario | trucks | points (default / 0.5 m, all trucks) | fuel: largest abs. Δ | "
+    print("| scenario | trucks | points (default / ≤ 0.5 m, all trucks) | fuel: largest abs. Δ | "
           "kWh: largest abs. Δ | time: largest abs. Δ |")
     print("|---|---|---|---|---|---|")
     worst = 0.0
     for folder in shipped_scenarios():
         name, cfg = folder.name, main_configuration(folder)
         runs = {}
-        for step in (10.0, 0.5):
+        fine = 0.5 / STEP_STRETCH_MAX       # no segment longer than 0.5 m
+        for step in (10.0, fine):
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 scn = load_scenario(configuration_file=cfg, step_m=step)
                 runs[step] = {ev.id: ev for ev in evaluate_scenario(scn, trace=False) if ev.ok}
-        pts = [sum(ev.case.cycle.n_points for ev in runs[s].values()) for s in (10.0, 0.5)]
+        pts = [sum(ev.case.cycle.n_points for ev in runs[s].values()) for s in (10.0, fine)]
         dmax = {"fuel_l": 0.0, "electric_energy_kwh": 0.0, "trip_time_s": 0.0}
         for tid, a in runs[10.0].items():
-            b = runs[0.5].get(tid)
+            b = runs[fine].get(tid)
             if b is None:
                 continue
             for k in dmax:

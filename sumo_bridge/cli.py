@@ -71,8 +71,7 @@ def _add_evaluate(sub):
     life.add_argument("--no-night-charging", action="store_true",
                       help="do not charge to SoC_max every night (default: charge)")
     p.add_argument("--step", type=float, default=10.0, metavar="M",
-                   help="distance grid step [m] (VECTO/CSV cycles: up to 1.5x on stretches above "
-                        "60 km/h)")
+                   help="distance grid step [m] (up to 1.5x on stretches above 60 km/h)")
     p.add_argument("--lane-index", type=int, metavar="K",
                    help="lane index for -n routes, 0 = rightmost (default: the rightmost lane allowing trucks)")
     p.add_argument("--traffic", choices=["none", "replay", "coupled"], default="none",

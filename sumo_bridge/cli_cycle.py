@@ -44,7 +44,8 @@ def add_parser(subparsers):
     p.add_argument("--lane-index", type=int, default=None, metavar="K",
                    help="preferred lane index, 0 = rightmost (default: rightmost lane allowing "
                         "trucks)")
-    p.add_argument("--step", type=float, default=10.0, metavar="M", help="distance grid step [m]")
+    p.add_argument("--step", type=float, default=10.0, metavar="M",
+                   help="distance grid step [m] (up to 1.5x on stretches above 60 km/h)")
     p.add_argument("-o", "--output", default="cycle.csv", metavar="CSV", help="output CSV")
     p.add_argument("--plot", default=None, metavar="PNG",
                    help="also write a figure of the elevation and the speeds (limit, curve, reference)")

@@ -272,8 +272,17 @@ def _resample(polyline, step_m, grade_window_m, grade_max, curvature_window_m,
     v_top = min(float(span_v.max()) * speed_factor, math.inf if max_speed_mps is None else max_speed_mps)
     curve_ends = profile.events(lateral_accel_mps2 / v_top**2, CURVE_STEP_M) - start
     stops_at = np.array([n.distance_m for n in nodes], dtype=np.float64)
+    cap_v = math.inf if max_speed_mps is None else max_speed_mps
+
+    def lane_target(x):
+        """The lane's target speed at route distances ``x`` (a stretch faster than 60 km/h gets
+        longer segments, grid.stretch_step; curves that lower it are grid points anyway)."""
+        k = np.clip(np.searchsorted(span_a, x, side="right") - 1, 0, span_v.size - 1)
+        return np.minimum(span_v[k] * speed_factor, cap_v)
+
     grid = event_grid(length, step_m, np.concatenate([changes, curve_ends, stops_at,
-                                                      stop_midpoints(stops_at)]), where)
+                                                      stop_midpoints(stops_at)]), where,
+                      speed_at=lane_target)
     n = grid.size
     at = grid + start                       # distances on the walked route
     seg = np.clip(np.searchsorted(d, at, side="right") - 1, 0, d.size - 1)

@@ -23,6 +23,7 @@ from sumo_bridge.network import (
     resolve_route,
     route_polyline,
 )
+from vehicle_model.grid import STEP_STRETCH_MAX
 from vehicle_model.cycle import Node, OperatingCycle
 from vehicle_model.errors import InputError
 
@@ -328,10 +329,11 @@ def test_cli_cycle(ramp_net, tmp_path, capsys):
     assert cli_cycle.run(args) == 0
     df = pd.read_csv(out)
     assert list(df.columns) == cli_cycle.CSV_COLUMNS
-    # the event-exact grid: no segment longer than the step (the CSV has 2 decimals), the
-    # grid ends at the route's end, the start from standstill ramps on short segments
+    # the event-exact grid: no segment longer than the step, stretched above 60 km/h
+    # (grid.stretch_step; the CSV has 2 decimals), the grid ends at the route's end, the start
+    # from standstill ramps on short segments
     ds = np.diff(df.distance_m.to_numpy())
-    assert ds.max() <= 5.0 + 0.011 and ds.min() > 0
+    assert ds.max() <= 5.0 * STEP_STRETCH_MAX + 0.011 and ds.min() > 0
     whole = cycle_from_route(ramp_net, "AB BC CD DY", step_m=5)
     assert df.distance_m.iloc[-1] == pytest.approx(whole.length_m, abs=0.01)
     assert len(df) == whole.n_points

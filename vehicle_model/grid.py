@@ -8,9 +8,10 @@ length ``ds = s[k+1] - s[k]``, so a grid may have segments of any length.
   short dip) is a grid point, and each stretch between two events is divided
   into equal segments no longer than ``step_m`` (:func:`uniform_grid` on that
   stretch). Nothing the cycle says happens between two grid points. Given the
-  stretches' target speeds (the VECTO and CSV readers pass them), a stretch
-  faster than :data:`STEP_SPEED_MPS` gets proportionally longer segments, up to
-  :data:`STEP_STRETCH_MAX` times ``step_m`` (:func:`stretch_step`): the grid
+  stretches' target speeds (every cycle reader passes them: VECTO, CSV, SUMO
+  routes), a stretch faster than :data:`STEP_SPEED_MPS` gets proportionally
+  longer segments, up to :data:`STEP_STRETCH_MAX` times ``step_m``
+  (:func:`stretch_step`): the grid
   resolves time, as time-step models do, where a fixed length would spend its
   points on fast, steady driving.
 * :func:`uniform_grid`: equal segments only.

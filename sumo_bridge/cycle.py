@@ -269,16 +269,16 @@ def _resample(polyline, step_m, grade_window_m, grade_max, curvature_window_m,
     changes = span_a[1:][np.diff(span_v) != 0.0] if span_v.size > 1 else np.zeros(0)
     # the ends of every curve that can lower the target below the fastest lane speed
     profile = curvature_profile(d, pl.x_m, pl.y_m, curvature_window_m)
-    v_top = min(float(span_v.max()) * speed_factor, math.inf if max_speed_mps is None else max_speed_mps)
+    cap = math.inf if max_speed_mps is None else max_speed_mps
+    v_top = min(float(span_v.max()) * speed_factor, cap)
     curve_ends = profile.events(lateral_accel_mps2 / v_top**2, CURVE_STEP_M) - start
     stops_at = np.array([n.distance_m for n in nodes], dtype=np.float64)
-    cap_v = math.inf if max_speed_mps is None else max_speed_mps
 
     def lane_target(x):
         """The lane's target speed at route distances ``x`` (a stretch faster than 60 km/h gets
         longer segments, grid.stretch_step; curves that lower it are grid points anyway)."""
         k = np.clip(np.searchsorted(span_a, x, side="right") - 1, 0, span_v.size - 1)
-        return np.minimum(span_v[k] * speed_factor, cap_v)
+        return np.minimum(span_v[k] * speed_factor, cap)
 
     grid = event_grid(length, step_m, np.concatenate([changes, curve_ends, stops_at,
                                                       stop_midpoints(stops_at)]), where,
@@ -319,7 +319,6 @@ def _resample(polyline, step_m, grade_window_m, grade_max, curvature_window_m,
     left, right = np.append(0.0, seg_kappa), np.append(seg_kappa, 0.0)
     curvature = np.where(np.abs(left) >= np.abs(right), left, right)
     v_curve = curve_speed(curvature, lateral_accel_mps2)
-    cap = np.inf if max_speed_mps is None else max_speed_mps
     # the target that holds inside each segment (its lane speed, its curve speed)
     plateau = np.minimum(np.minimum(seg_limit * speed_factor, cap),
                          curve_speed(seg_kappa, lateral_accel_mps2))

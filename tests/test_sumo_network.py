@@ -23,9 +23,9 @@ from sumo_bridge.network import (
     resolve_route,
     route_polyline,
 )
-from vehicle_model.grid import STEP_STRETCH_MAX
 from vehicle_model.cycle import Node, OperatingCycle
 from vehicle_model.errors import InputError
+from vehicle_model.grid import STEP_STRETCH_MAX
 
 ROOT = Path(__file__).resolve().parents[1]
 

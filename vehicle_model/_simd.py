@@ -2,7 +2,7 @@
 
 :func:`always_inline` makes LLVM inline a small ``@njit`` function into every
 compiled caller (below). :func:`wide_vectors` lets LLVM use the CPU's widest
-vectors (AVX-512) in a compiled function:
+vectors (AVX-512) in a compiled function.
 
 On x86 CPUs with AVX-512 LLVM prefers 256-bit vectors by default (its
 ``prefer-256-bit`` tuning: wide vectors can lower the clock of older CPUs).

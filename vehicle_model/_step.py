@@ -1,11 +1,12 @@
 """The per-step physics of the distance-domain model, written once (Eqs. 1-18, 28-33 of [1]).
 
 Small scalar functions that LLVM inlines into every compiled caller
-(:func:`vehicle_model._simd.always_inline`): the one-vehicle kernel
+(:func:`vehicle_model._simd.always_inline`). So the one-vehicle kernel
 (:func:`vehicle_model.kernel.run_one`), the SIMD lane loops of the batch kernel
-(:mod:`vehicle_model.kernel_batch`, where LLVM vectorises the inlined code across configurations) and the time-step
-helpers of the traffic coupling (:mod:`vehicle_model.timestep`) so perform the same
-floating-point operations in the same order. That is why the batch kernel is
+(:mod:`vehicle_model.kernel_batch`, where LLVM vectorises the inlined code across
+configurations) and the time-step helpers of the traffic coupling
+(:mod:`vehicle_model.timestep`) perform the same floating-point operations in the
+same order. That is why the batch kernel is
 bit-identical to ``run_one``.
 
 Rules that keep the lane loops vectorisable: no loops, no array access, only

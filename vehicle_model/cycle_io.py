@@ -273,11 +273,15 @@ def vdri_cycle(cls, path, step_m, **kwargs):
     vchange = np.nonzero(np.diff(v_hold) != 0.0)[0] + 1
     stops_at = np.where(s[stop > 0] >= length, length, s[stop > 0])
     standstills = np.append(stops_at, length) if v[-1] <= 0 else stops_at
+
+    def hold_at(x):
+        """The row target that holds at distances ``x`` (a VECTO row holds until the next)."""
+        return v_hold[np.clip(np.searchsorted(s, x, side="right") - 1, 0, s.size - 1)]
+
     # (a faster stretch gets longer segments: grid.stretch_step)
     grid = event_grid(length, step_m, np.concatenate([s[vchange], stops_at,
                                                       stop_midpoints(standstills)]), where,
-                      speed_at=lambda x: v_hold[np.clip(np.searchsorted(s, x, side="right") - 1,
-                                                        0, s.size - 1)])
+                      speed_at=hold_at)
     # exact elevation: the gradient holds from its row to the next, z piecewise linear
     g_row = gpct / 100.0
     slope = g_row / np.sqrt(1.0 + g_row**2)          # dz/ds along the road
@@ -288,7 +292,7 @@ def vdri_cycle(cls, path, step_m, **kwargs):
                                                           1e-12)), g_row[r[-1]])
     # the row's target holds on each segment (every change is a grid point)
     mid = 0.5 * (grid[:-1] + grid[1:])
-    plateau = v_hold[np.clip(np.searchsorted(s, mid, side="right") - 1, 0, s.size - 1)]
+    plateau = hold_at(mid)
     v_g = np.fmin(np.append(np.nan, plateau), np.append(plateau, np.nan))
     v_g[-1] = v[-1]          # the cycle's final target (0: it ends at standstill)
     nodes = [Node(distance_m=float(min(si, length)), service_time_s=float(t), id=f"stop@{si:.0f}")

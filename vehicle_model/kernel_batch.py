@@ -352,9 +352,10 @@ def _newton(w, nover, L, vt, ds, inv2ds, ICE, EL):
 
     Where at most half the lanes are limited, they are first compacted (to a multiple of
     8 SIMD lanes, pad lanes inactive); otherwise they stay in place and the others are
-    inactive (the copies are then contiguous, vectorised). A lane stops exactly where run_one's loop breaks (a stopped lane keeps
-    its state by selects), so each lane performs run_one's iteration sequence. Then the
-    force on the limit at the solved speed, or a stall. Returns the number of stalls.
+    inactive (the copies are then contiguous, vectorised). A lane stops exactly where
+    run_one's loop breaks (a stopped lane keeps its state by selects), so each lane
+    performs run_one's iteration sequence. Then the force on the limit at the solved
+    speed, or a stall. Returns the number of stalls.
     """
     # most limited steps limit (nearly) every lane, since a block's lanes share the cycle:
     # then the lanes stay in place (contiguous copies, vectorised; the others inactive)

@@ -180,8 +180,11 @@ class DaskExecutor:
         self._quiet = _QuietDask()
         if address is None:
             # numba's threads are limited in each task (numba.set_num_threads); never NUMBA_NUM_THREADS
+            # (the worker processes' own logs: CRITICAL only. At shutdown a worker may still
+            # heartbeat to the closing scheduler and log that as an ERROR with a traceback;
+            # a lost task is the executor's to re-run and report, never dask's log line)
             self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                        dashboard_address=None, silence_logs=logging.ERROR,
+                                        dashboard_address=None, silence_logs=logging.CRITICAL,
                                         preload=["sumo_bridge.batch.worker"])
             self.client = Client(self.cluster)
         else:

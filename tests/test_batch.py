@@ -232,3 +232,19 @@ def test_traffic_replay_batch(tmp_path):
     static = static.set_index(["truck", "drive.pack_count"], drop=False)
     assert set(static["case_id"]).isdisjoint(res["case_id"])
     assert (res["trip_time_s"] != static.loc[res.index, "trip_time_s"]).all()
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_non_dominated_is_the_pairwise_definition(seed):
+    """The blockwise front (sorted order, blocks of 256) against the definition, row by row: ties,
+    repeated rows, infinities (NaN objectives) and fronts across several blocks."""
+    import numpy as np
+
+    from sumo_bridge.batch.pareto import non_dominated
+
+    rng = np.random.default_rng(seed)
+    n, k = (0, 1, 7, 300, 600, 1100)[seed], 1 + seed % 4
+    x = rng.integers(0, 5, (n, k)).astype(float) if seed % 2 else rng.random((n, k))
+    x[rng.random((n, k)) < 0.05] = np.inf
+    dominated = [bool(np.any(np.all(x <= x[i], axis=1) & np.any(x < x[i], axis=1))) for i in range(n)]
+    assert non_dominated(x).tolist() == [not d for d in dominated]

@@ -188,3 +188,17 @@ def test_worker_failures_stored_by_earlier_versions_are_recomputed(tmp_path):
     old.to_parquet(part, index=False)
     rep = _run(spec, out)
     assert rep.n_computed == 1 and rep.n_failed == 0 and table(rep.results).equals(table(ref.results))
+
+
+def test_case_digest_is_the_digest_of_the_whole_key():
+    """Case ids stay those of earlier versions (stored results are reused): the spliced JSON is the
+    canonical JSON of the whole key."""
+    from sumo_bridge.batch.keys import case_digest, digest
+
+    rests = [{}, {"source": {"kind": "scenario", "content": "ab", "occurrence": 0}, "truck": "t",
+                  "vehicle": "v", "traffic": "none", "soc_initial": 0.8, "step_m": 10.0, "seed": None,
+                  "costs": None}, {"d": 2, "zz": [1, 2.5]}, {"a": 1}]
+    configs = [{}, {"drive.pack_count": 6, "chassis.payload_kg": 50000.0}, {"x": {"b": 1, "a": [1.5, "s"]}}]
+    for rest in rests:
+        for config in configs:
+            assert case_digest(config, rest) == digest({"config": config, **rest})

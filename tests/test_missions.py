@@ -270,3 +270,39 @@ def test_mission_trace_fuel_is_cumulative_over_the_mission():
     v = preset("conventional-40t-vecto")
     res = simulate_mission(v, _two_leg_cycle(service_time_s=600.0))
     assert res.trace["fuel_kg"].iloc[-1] == pytest.approx(res.summary["fuel_kg"], rel=1e-9)
+
+
+def test_a_truck_that_stalls_ends_its_mission_and_its_later_legs_are_not_simulated(monkeypatch):
+    """N configurations at once, the small packs run empty on the first leg (a BEV stalls there): the
+    legs after it are simulated for the others only, and the stalled trucks' summaries are those of
+    the first leg alone (what the summary adds up; nothing after the stall leaks in)."""
+    from vehicle_model import mission
+    from vehicle_model.mission import simulate_mission_columns
+    from vehicle_model.variants import with_params
+
+    cyc = constant_cycle(speed_mps=20.0, length_m=LENGTH_M).with_nodes([
+        Node(distance_m=LEG1_M, charger_power_w=300e3, service_time_s=600.0, id="a"),
+        Node(distance_m=100_000.0, charger_power_w=300e3, service_time_s=600.0, id="b")])
+    vs = [with_params(_bev(), {"drive.pack_count": k}) for k in (1, 1, 6, 8)]
+    lanes = []
+    real = mission.run_batch_raw
+
+    def counting(params, leg, enforce_soc_limits=True):
+        lanes.append((leg.name.rsplit("leg", 1)[-1], len(params)))
+        return real(params, leg, enforce_soc_limits=enforce_soc_limits)
+
+    monkeypatch.setattr(mission, "run_batch_raw", counting)
+    cols = simulate_mission_columns(vs, cyc, soc_initial=0.3)
+    stalled = ~cols["feasible"]
+    assert stalled.tolist() == [True, True, False, False] and (cols["infeasible_leg"][stalled] == 0).all()
+    assert {n for leg, n in lanes if leg != "0"} == {2}            # legs 1 and 2: the two that went on
+    leg0 = cyc.slice(0.0, LEG1_M)
+    for i in np.flatnonzero(stalled):
+        alone = simulate(vs[i], leg0, soc_initial=0.3, speed_initial_mps=cyc.speed_ref_mps[0],
+                         trace=False).to_dict()
+        for key in ("time_on_road_s", "distance_m", "soc_final", "soc_min", "electric_energy_kwh",
+                    "battery_empty_distance_m"):
+            assert cols[key][i] == pytest.approx(alone[key], rel=1e-12)
+        assert cols["trip_time_s"][i] == pytest.approx(alone["time_on_road_s"], rel=1e-12)
+        assert np.isfinite([cols[k][i] for k in ("charging_time_s", "soh_loss", "energy_traction_j")]).all()
+        assert cols["nodes"]["offsets"][i + 1] == cols["nodes"]["offsets"][i]    # no node reached

@@ -16,7 +16,9 @@ Battery-electric truck (Section 2.2.1):
    regeneration at SoC_max), the charging time is raised by the shortfall
    (at most up to the full-battery time) and the leg is simulated again;
 4. a leg that still reaches ``SoC_min`` (or where the truck stalls) makes
-   the mission infeasible: the result names that leg and the distance.
+   the mission infeasible: the result names that leg and the distance. A
+   truck that stalled has ended its mission: its later legs (and their
+   relaxed runs) are not simulated.
 
 Auxiliaries at a node (beyond the report; ``Chassis.auxiliary_power_standstill_w``,
 0 = off): a truck with an electric drive powers them from the charger first
@@ -60,6 +62,15 @@ __all__ = ["MissionResult", "simulate_mission", "simulate_mission_many", "simula
 _MAX_REPLAN = 4
 #: SoC margin added when the charging time is raised in step 3 [-]
 _SOC_MARGIN = 1e-6
+
+
+def _run_lanes(raw, lanes, params, leg, enforce: bool = True) -> None:
+    """``raw[lanes]`` = the leg of those configurations (all of them in one compiled call)."""
+    if lanes.all():
+        raw[:] = run_batch_raw(params, leg, enforce_soc_limits=enforce)
+    elif lanes.any():
+        idx = np.nonzero(lanes)[0]
+        raw[idx] = run_batch_raw(params[idx], leg, enforce_soc_limits=enforce)
 
 
 def charging_time_s(soc_arrival, delta_soc_next, soc_min, soc_max, capacity_j, charger_power_w,
@@ -143,8 +154,13 @@ def _leg_bounds(cycle: OperatingCycle):
     return [(idx[j], idx[j + 1]) for j in range(len(idx) - 1)]
 
 
-def _plan(vehicles, cycle, soc_initial):
-    """Steps 1-4 of the module docstring for N configurations of one kind."""
+def _plan(vehicles, cycle, soc_initial, relaxed_all: bool = False):
+    """Steps 1-4 of the module docstring for N configurations of one kind.
+
+    A truck that stalled on a leg has ended its mission there (the summary masks
+    what comes after): its later legs are not simulated (NaN rows of the plan), and
+    nor are their relaxed runs unless ``relaxed_all`` (:func:`leg_delta_soc`).
+    """
     where = cycle.source or cycle.name
     v0 = vehicles[0]
     n = len(vehicles)
@@ -185,14 +201,17 @@ def _plan(vehicles, cycle, soc_initial):
     # step 1: relaxed Delta SoC of every leg that Eq. (26) reads: one that starts at a node
     # with a charger (the first leg, a leg after a node without charger and a plug-in
     # hybrid's legs, Eq. 21, never need it)
-    dsoc = []
-    for j, (i0, _) in enumerate(bounds):
-        node = nodes_at.get(i0)
-        if electric and not plug_in and node is not None and node.charger_power_w > 0:
-            r = run_batch_raw(leg_params(j, 0.5), legs[j], enforce_soc_limits=False)
-            dsoc.append(r[:, K.S_SOC_FINAL] - 0.5)
-        else:
-            dsoc.append(np.zeros(n))
+    # (each leg's relaxed run depends on nothing before it: it is run when its node is reached,
+    # for the trucks still on their mission, or for all with ``relaxed_all``)
+    def relaxed_dsoc(j, lanes):
+        node = nodes_at.get(bounds[j][0])
+        if not (electric and not plug_in and node is not None and node.charger_power_w > 0):
+            return np.zeros(n)
+        raw = np.full((n, K.N_SUMMARY), np.nan)
+        _run_lanes(raw, lanes, leg_params(j, 0.5), legs[j], enforce=False)
+        return raw[:, K.S_SOC_FINAL] - 0.5
+
+    dsoc = [relaxed_dsoc(j, np.ones(n, dtype=bool)) for j in range(len(bounds))] if relaxed_all else []
     soc = params[:, K.P_SOC0].copy()
     alive = np.ones(n, dtype=bool)
     plan = _Plan(bounds=bounds, raw=[], soc_dep=[], rows=[], active=[], payload0=payload0, dsoc=dsoc)
@@ -220,18 +239,21 @@ def _plan(vehicles, cycle, soc_initial):
     for j, (i0, _) in enumerate(bounds):
         row = None
         soc_dep = soc.copy()
+        if not relaxed_all:
+            dsoc.append(relaxed_dsoc(j, alive))
         if i0 in nodes_at:
             node, p_ch, t_ch = visit(i0, soc, dsoc[j])
             if electric:
                 soc_dep = depart(node, soc, p_ch, t_ch)
             row = {"node": node, "k": i0, "soc_arrival": soc.copy(), "p_ch": p_ch, "t_ch": t_ch}
-        raw = run_batch_raw(leg_params(j, soc_dep), legs[j], enforce_soc_limits=True)
+        raw = np.full((n, K.N_SUMMARY), np.nan)
+        _run_lanes(raw, alive, leg_params(j, soc_dep), legs[j])
         if electric and not plug_in and row is not None:
             # step 3: charge for what the enforced leg needs beyond the plan
             for _ in range(_MAX_REPLAN):
                 empty = ~np.isnan(raw[:, K.S_BATTERY_EMPTY_DISTANCE_M])
                 room = (row["p_ch"] > 0) & (soc_dep < soc_hi - 1e-12)
-                redo = empty & room
+                redo = empty & room & alive
                 if not redo.any():
                     break
                 need = np.maximum(soc_lo - raw[:, K.S_SOC_MIN], 0.0) + np.maximum(
@@ -243,8 +265,7 @@ def _plan(vehicles, cycle, soc_initial):
                 row["t_ch"] = np.where(redo, t_new, row["t_ch"])
                 soc_dep = np.where(redo, np.minimum(row["soc_arrival"] + row["t_ch"] * row["p_ch"] / cap,
                                                     soc_hi), soc_dep)
-                idx = np.nonzero(redo)[0]
-                raw[idx] = run_batch_raw(leg_params(j, soc_dep)[idx], legs[j], enforce_soc_limits=True)
+                _run_lanes(raw, redo, leg_params(j, soc_dep), legs[j])
         if row is not None:
             dwell = np.maximum(max(row["node"].loading_time_s, row["node"].service_time_s), row["t_ch"])
             row.update(soc_departure=soc_dep.copy(), dwell=dwell, arrival=t_clock.copy(),
@@ -378,7 +399,7 @@ def leg_delta_soc(vehicle, cycle: OperatingCycle, soc_initial=None) -> dict[str,
     consumes energy); what a charger at that node must cover by Eq. (26).
     """
     _check_types([vehicle], cycle)
-    plan = _plan([vehicle], cycle, soc_initial)
+    plan = _plan([vehicle], cycle, soc_initial, relaxed_all=True)
     nodes_at = {int(k): nd for k, nd in zip(cycle.node_index(), cycle.nodes, strict=True)}
     return {nodes_at[i0].id: float(plan.dsoc[j][0]) for j, (i0, _) in enumerate(plan.bounds)
             if i0 in nodes_at}

@@ -23,14 +23,41 @@ import hashlib
 import json
 from pathlib import Path
 
-__all__ = ["digest", "vehicle_digest", "costs_digest", "ContentKeys"]
+__all__ = ["digest", "case_digest", "case_tail", "vehicle_digest", "costs_digest", "ContentKeys"]
 
 _BLOCK = 1 << 20
 
 
+#: the canonical JSON (``json.dumps(obj, sort_keys=True, default=str)``; one encoder, not one per call)
+_dumps = json.JSONEncoder(sort_keys=True, default=str).encode
+
+
 def digest(obj) -> str:
     """SHA-1 (hex) of the canonical JSON of ``obj``."""
-    return hashlib.sha1(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()
+    return hashlib.sha1(_dumps(obj).encode()).hexdigest()
+
+
+def case_tail(rest: dict) -> str | None:
+    """The canonical JSON of a case key after its configuration (:func:`case_digest`); None when
+    ``rest`` has a key that sorts before ``"config"``."""
+    if "config" in rest or any(k < "config" for k in rest):
+        return None
+    return (", " + _dumps(rest)[1:]) if rest else "}"
+
+
+def case_digest(config: dict, rest: dict, tail: str | None = None) -> str:
+    """``digest({"config": config, **rest})``, with the JSON of ``rest`` encoded once by the caller.
+
+    A grid's cases differ in their configuration only (``rest``: source, truck,
+    vehicle, traffic, ... shared by all configurations of a truck), so the
+    canonical JSON is the configuration's spliced into ``tail`` =
+    :func:`case_tail` of the rest: the same bytes as :func:`digest` of the whole
+    (keys sorted, ``"config"`` first of them), the same case ids.
+    """
+    tail = case_tail(rest) if tail is None else tail
+    if tail is None:
+        return digest({"config": config, **rest})
+    return hashlib.sha1(('{"config": ' + _dumps(config) + tail).encode()).hexdigest()
 
 
 def vehicle_digest(vehicle) -> str | None:

@@ -7,7 +7,10 @@ import pandas as pd
 
 from sumo_bridge.batch.spec import DEFAULT_OBJECTIVES, BatchSpec
 
-__all__ = ["pareto_front", "pareto_columns"]
+__all__ = ["pareto_front", "pareto_columns", "non_dominated"]
+
+#: rows compared with each other at once in :func:`non_dominated`
+_BLOCK = 256
 
 
 def pareto_front(frame: pd.DataFrame, objectives=DEFAULT_OBJECTIVES) -> pd.DataFrame:
@@ -22,18 +25,39 @@ def pareto_front(frame: pd.DataFrame, objectives=DEFAULT_OBJECTIVES) -> pd.DataF
     keep = []
     for _, g in ok.groupby(["source", "truck", "vehicle", "traffic"], sort=False, dropna=False):
         x = g[list(objectives)].to_numpy(dtype=float)
-        x = np.where(np.isnan(x), np.inf, x)
-        n = len(x)
-        dominated = np.zeros(n, dtype=bool)
-        for i in range(n):
-            if dominated[i]:
-                continue
-            le = np.all(x <= x[i], axis=1)
-            lt = np.any(x < x[i], axis=1)
-            if np.any(le & lt):
-                dominated[i] = True
-        keep.extend(g.index[~dominated])
+        keep.extend(g.index[non_dominated(np.where(np.isnan(x), np.inf, x))])
     return frame.loc[keep]
+
+
+def non_dominated(x: np.ndarray) -> np.ndarray:
+    """Mask of the rows of ``x`` (n x k, all minimised, no NaN) that no other row dominates.
+
+    Row ``b`` dominates ``a`` when ``b <= a`` in every column and ``b < a`` in
+    one; equal rows do not dominate each other. A dominator comes before the
+    row it dominates in lexicographic order, and by transitivity a dominated
+    row is dominated by a non-dominated one, so the rows are taken in that
+    order, a block of :data:`_BLOCK` at a time: a row stays when neither the
+    front kept so far nor another row of its block dominates it. Cost
+    O(n (m + block) k) for a front of m rows, instead of O(n^2 k).
+    """
+    n = len(x)
+    keep = np.zeros(n, dtype=bool)
+    if n == 0:
+        return keep
+    order = np.lexsort(x.T[::-1])
+    front = np.empty((0, x.shape[1]))
+    for lo in range(0, n, _BLOCK):
+        idx = order[lo:lo + _BLOCK]
+        c = x[idx]
+        if len(front):          # front row f (axis 0) against block row c (axis 1)
+            le, lt = front[:, None, :] <= c[None], front[:, None, :] < c[None]
+            alive = ~np.any(le.all(axis=2) & lt.any(axis=2), axis=0)
+            idx, c = idx[alive], c[alive]
+        le, lt = c[:, None, :] <= c[None], c[:, None, :] < c[None]
+        alive = ~np.any(le.all(axis=2) & lt.any(axis=2), axis=0)
+        keep[idx[alive]] = True
+        front = np.concatenate([front, c[alive]])
+    return keep
 
 
 def pareto_columns(results: pd.DataFrame, spec: BatchSpec) -> list:

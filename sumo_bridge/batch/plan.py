@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from sumo_bridge.batch.configs import configurations
-from sumo_bridge.batch.keys import ContentKeys, costs_digest, digest, vehicle_digest
+from sumo_bridge.batch.keys import ContentKeys, case_digest, case_tail, costs_digest, digest, vehicle_digest
 from sumo_bridge.batch.spec import BatchSpec
 
 __all__ = ["WorkUnit", "BatchPlan", "plan_batch", "one_line"]
@@ -137,10 +137,17 @@ def plan_batch(spec: BatchSpec) -> BatchPlan:
             vehicle_keys[k] = (vehicle, vehicle_digest(vehicle))   # keep it alive: ids stay unique
         return vehicle_keys[k][1]
 
+    tails: dict = {}               # the key's JSON after the configuration, once per truck and source
+
     def case(src_key, truck, vehicle, config, soc, mode):
-        cid = digest({"source": src_key, "truck": truck, "vehicle": vehicle_key(vehicle),
-                      "config": config, "traffic": mode, "soc_initial": soc, "step_m": spec.step_m,
-                      "seed": spec.seed if mode != "none" else None, "costs": costs_key})[:20]
+        k = (id(src_key), truck, id(vehicle), soc, mode)
+        if k not in tails:
+            rest = {"source": src_key, "truck": truck, "vehicle": vehicle_key(vehicle), "traffic": mode,
+                    "soc_initial": soc, "step_m": spec.step_m, "seed": spec.seed if mode != "none" else None,
+                    "costs": costs_key}
+            tails[k] = (src_key, rest, case_tail(rest))          # src_key kept alive: its id stays unique
+        _, rest, tail = tails[k]
+        cid = case_digest(config, rest, tail)[:20]
         case_ids.append(cid)
         return {"case_id": cid, "truck": truck, "vehicle": vehicle, "config": config, "soc_initial": soc}
 

@@ -309,7 +309,7 @@ def traffic_cycle(base_cycle: OperatingCycle, run) -> OperatingCycle:
     v_ref[-1] = min(float(base_cycle.speed_ref_mps[-1]), float(vs[-1]))
     waits = [Node(distance_m=min(w["distance_m"], base_cycle.length_m), service_time_s=w["duration_s"],
                   id=w["id"]) for w in run.waits]
-    nodes = tuple(base_cycle.nodes) + tuple(waits)
+    nodes = _stops_where_served(base_cycle.nodes, d, getattr(run, "stopped", None)) + tuple(waits)
     # SUMO's Euler update stops a truck within one step at no distance: a reference that
     # slows faster than REPLAY_DECEL_MAX_MPS2 brakes earlier (no faster than a truck's brakes
     # hold, Eq. 5), so the kernel follows it and ends each standstill at rest
@@ -322,6 +322,41 @@ def traffic_cycle(base_cycle: OperatingCycle, run) -> OperatingCycle:
     opt = {k: getattr(base_cycle, k) for k in ("grade", "elevation_m", "curvature_1pm",
                                                "speed_curve_mps", "edge_id")}
     return replace(cyc, **opt)
+
+
+#: a SUMO stop served within this distance before (or at) a node of the static cycle is that
+#: node's stop [m] (an assumption: longer than a queue of trucks in one stopping place)
+STOP_SNAP_M = 200.0
+
+
+def _stops_where_served(nodes, dist_m, stopped) -> tuple:
+    """The static cycle's nodes, each moved to where SUMO's truck stood for it.
+
+    SUMO parks a truck anywhere in a stop's range: behind another vehicle in the
+    same stopping place (the second truck at a charging station stands a truck
+    length before the first), or short of the node's position. The traffic
+    cycle's node (``v_ref = 0``, the dwell, the charging, the mass change) goes
+    where the trajectory stood at the stop (the last sample of each run of
+    samples at a scheduled stop, SUMO's stop state), when that is at most
+    :data:`STOP_SNAP_M` before the nearest node not yet matched (or at it);
+    otherwise the node stays. Without this the reference stood twice, once where
+    SUMO stopped and once at the node, and rose from 0 within a grid step after it.
+    """
+    nodes = tuple(nodes)
+    if not nodes or stopped is None or len(stopped) != len(dist_m) or not np.any(stopped):
+        return nodes
+    at = np.flatnonzero(np.asarray(stopped, dtype=bool))
+    ends = at[np.r_[np.diff(at) > 1, True]]                  # the last sample of each stopped run
+    node_m = np.array([n.distance_m for n in nodes], dtype=np.float64)
+    out, moved = list(nodes), set()
+    for x in dist_m[ends]:
+        gap = node_m - x                                       # >= 0: the node lies ahead of the truck
+        order = [j for j in np.argsort(np.abs(gap)) if j not in moved and -1.0 <= gap[j] <= STOP_SNAP_M]
+        if order:
+            j = int(order[0])
+            moved.add(j)
+            out[j] = replace(out[j], distance_m=float(min(x, node_m[j])))
+    return tuple(sorted(out, key=lambda n: n.distance_m))
 
 
 #: the hardest deceleration a replayed reference asks for [m/s^2] (an assumption, below the

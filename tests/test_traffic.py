@@ -216,3 +216,40 @@ def test_filter_demand_drops_only_the_broken_vehicles(tmp_path):
     assert [v.get("id") for v in root.iter("vehicle")] == ["z"]
     assert [t.get("id") for t in root.iter("vType")] == ["ok", "shared"]
     assert [f.get("id") for f in root.iter("flow")] == ["f"]
+
+
+def test_stop_nodes_go_where_sumo_served_the_stop():
+    """SUMO parks a truck anywhere in a stop's range (behind another one, short of the node): the
+    traffic cycle's node is where the truck stood at the stop, matched once, never more than
+    STOP_SNAP_M before the node; a standstill far from any node leaves the nodes alone."""
+    from sumo_bridge.traffic import STOP_SNAP_M, _stops_where_served
+    from vehicle_model.cycle import Node
+
+    nodes = (Node(distance_m=1000.0, id="a"), Node(distance_m=1040.0, id="b"), Node(distance_m=5000.0, id="c"))
+    d = np.array([0.0, 500.0, 973.5, 973.5, 973.5, 990.0, 1040.0, 1040.0, 1100.0, 2000.0, 2000.0, 4000.0])
+    stopped = np.isin(d, [973.5, 1040.0, 2000.0])
+    out = {n.id: n.distance_m for n in _stops_where_served(nodes, d, stopped)}
+    # 973.5 is 26.5 m before a (and 66.5 m before b): a; 1040 is at b; 2000 is past a and b and
+    # 3000 m before c (> STOP_SNAP_M): no node moves there
+    assert out == {"a": 973.5, "b": 1040.0, "c": 5000.0} and STOP_SNAP_M < 3000.0
+    assert _stops_where_served(nodes, d, None) == nodes
+
+
+@pytest.mark.slow
+def test_a_truck_queued_behind_another_at_a_stop_keeps_its_reference():
+    """urban-delivery-traffic: both trucks stop at the depot charger, the BEV a truck length behind the
+    diesel. Its traffic cycle stops where it stood (not again at the node, 26 m on: the reference
+    rose from 0 to 4 m/s within a grid step there, 2.7 m/s of "shortfall"), and the model follows
+    SUMO's speed to within SUMO's first step out of a standstill."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        runs = run_traffic(URBAN / "urban-delivery-traffic.sumocfg", mode="replay", seed=42)
+        table = compare_to_none(runs).set_index("truck")
+    bev = runs["bev_40t"]
+    depot = {n.id: n.distance_m for n in bev.base_cycle.nodes}["cs_depot"]
+    stood = bev.distance_m[bev.stopped & (np.abs(bev.distance_m - depot) < 100.0)]
+    assert stood.size > 60 and depot - stood.max() > 10.0           # it stood short of the node
+    node = {n.id: n.distance_m for n in bev.cycle.nodes}["cs_depot"]
+    assert node == pytest.approx(stood.max(), abs=1.0)              # (its grid point)
+    assert table.loc["bev_40t", "speed_shortfall_max_mps"] < 0.5
+    assert table.loc["diesel_40t", "speed_shortfall_max_mps"] < 0.5

@@ -65,6 +65,15 @@ def _option_float(root, tag, p):
     return None
 
 
+#: root elements of the other SUMO files (a network, routes, additionals, ...) given as a
+#: configuration; any other root is read as SUMO reads it: SUMO's option loader takes the
+#: options whatever the root is called (``<configuration>``, the older ``<sumoConfiguration>``
+#: of many public scenarios, e.g. DLR-TS/sumo-scenarios' bologna/*/run.sumocfg)
+_OTHER_ROOTS = frozenset({"net", "routes", "additional", "additionals", "edges", "nodes", "connections",
+                          "tlLogics", "types", "trips", "meandata", "tripinfos", "fcd-export",
+                          "emission-export", "vehroutes", "polygons", "data"})
+
+
 def parse_sumocfg(path) -> dict:
     """The input files and the run options of a ``.sumocfg``, paths relative to its folder.
 
@@ -77,11 +86,12 @@ def parse_sumocfg(path) -> dict:
     Raises
     ------
     InputError
-        Unreadable file, invalid XML, root element not ``<configuration>``, bad values.
+        Unreadable file, invalid XML, the root element of another SUMO file (``<routes>``,
+        ``<net>``, ...), bad values.
     """
     p = Path(path)
     root = read_xml(p, "SUMO configuration")
-    if root.tag != "configuration":
+    if root.tag in _OTHER_ROOTS:
         raise InputError(f"{p}: not a SUMO configuration (root element <{root.tag}>, "
                          "expected <configuration>)")
     base = p.parent

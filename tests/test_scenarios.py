@@ -358,3 +358,18 @@ def test_load_scenario_errors():
         load_scenario(route_files=[INTERCITY / "intercity-136km.rou.xml"])
     with pytest.raises(InputError, match="no route files"):
         load_scenario(net_file=INTERCITY / "intercity-136km.net.xml.gz")
+
+
+def test_any_configuration_root_is_read_as_sumo_reads_it(tmp_path, capsys):
+    """SUMO's option loader takes the options whatever the root is called: the older
+    <sumoConfiguration> of public scenarios (DLR-TS/sumo-scenarios bologna/*/run.sumocfg) evaluates
+    like <configuration>; a routes or network file given with -c still says what it is."""
+    cfg = copy_scenario(INTERCITY, tmp_path / "s")
+    text = cfg.read_text()
+    assert "<configuration" in text and "</configuration>" in text
+    cfg.write_text(text.replace("<configuration", "<sumoConfiguration").replace("</configuration>",
+                                                                              "</sumoConfiguration>"))
+    code, out, err = run(capsys, "-c", cfg)
+    assert code == 0 and "diesel_80t" in out and "bev_80t" in out, err
+    code, _out, err = run(capsys, "-c", cfg.parent / "intercity-136km.rou.xml")
+    assert code == 2 and "not a SUMO configuration (root element <routes>" in err

@@ -128,6 +128,10 @@ class TruckRun:
         The mission on ``cycle`` with the run's own ``vehicle`` and
         ``soc_initial``, once :func:`compare_to_none` evaluated it (the CLI
         reuses it instead of simulating the traffic cycle a second time).
+    vtype : str or None
+        The vType the scenario's reading resolved for the truck (a distribution's
+        drawn member); a truck SUMO inserts with another type is not tracked
+        (status ``other_vtype``).
     """
 
     id: str
@@ -162,6 +166,7 @@ class TruckRun:
     friction_forced_j: float = math.nan
     friction_time_j: float = math.nan
     mission_traffic: object = None
+    vtype: str | None = None
 
     @property
     def ok(self) -> bool:

@@ -123,13 +123,21 @@ def _release(ls, vid):
         pass
 
 
-def run_loop(ls, runs, maps, mode, dt, end_s, hold_charging, step_callback=None, stop_early=True):
+def run_loop(ls, runs, maps, mode, dt, end_s, hold_charging, step_callback=None, stop_early=True,
+             known=None) -> dict:
     """Step the simulation, drive and record the trucks (module docstring); fills the TruckRuns.
 
     Per step the subscription results of the active trucks are read once
     (``vehicle.getAllSubscriptionResults``) and each truck's sample is
     appended to its record; its driver's command goes to SUMO only when it
     changed (replay) or every step (coupled).
+
+    A tracked truck that SUMO inserts with another vType than the scenario's
+    reading resolved (a ``vTypeDistribution`` is drawn by SUMO's own random
+    numbers, the reading's by its router's) is not tracked: status
+    ``other_vtype``. Returns vType id -> the number of vehicles SUMO inserted
+    with one of the evaluated trucks' vTypes that are none of the scenario's
+    trucks (``known``: their ids), i.e. trucks of SUMO's draw not evaluated.
     """
     from sumo_bridge.traffic import _find_waits
 
@@ -149,6 +157,10 @@ def run_loop(ls, runs, maps, mode, dt, end_s, hold_charging, step_callback=None,
 
     consts = (ACCEL_COMFORT_MPS2, STALL_RELEASE_S)
     coupled = mode == "coupled"
+    truck_types = {r.vtype for r in runs.values() if r.vtype}
+    known = set(runs) if known is None else set(known) | set(runs)
+    others: dict = {}
+    get_type = ls.vehicle.getTypeID
     get_res = ls.vehicle.getAllSubscriptionResults
     set_max_speed = ls.vehicle.setMaxSpeed
     sim = ls.simulation
@@ -166,8 +178,21 @@ def run_loop(ls, runs, maps, mode, dt, end_s, hold_charging, step_callback=None,
         if step_callback is not None:
             step_callback(ls, t)
         for vid in sim.getDepartedIDList():
+            if vid not in known:
+                if truck_types:
+                    vt = get_type(vid)
+                    if vt in truck_types:
+                        others[vt] = others.get(vt, 0) + 1
+                continue
             if vid in tracked and vid not in done:
                 run = runs[vid]
+                if run.vtype and get_type(vid) != run.vtype:
+                    run.status = "other_vtype"
+                    run.error = (f"SUMO inserted it as vType {get_type(vid)!r}, not {run.vtype!r} as the "
+                                 "scenario's reading drew (a vTypeDistribution: SUMO draws with its own random "
+                                 "numbers); not evaluated in this run")
+                    done.add(vid)
+                    continue
                 _depart(ls, vid, run, maps, sub_vars, t)
                 active[vid] = trucks[vid] = _Truck(run, [], coupled)
                 if run.driver == "model":
@@ -228,6 +253,7 @@ def run_loop(ls, runs, maps, mode, dt, end_s, hold_charging, step_callback=None,
         tk = trucks.get(vid)
         _finish(run, tk.rows if tk is not None else [], maps[vid], tk if coupled else None, collisions, dt,
                 _find_waits)
+    return others
 
 
 def _served_node(cycle, d_m) -> float:

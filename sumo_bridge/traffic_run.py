@@ -270,7 +270,8 @@ def run_traffic(config=None, truck_ids=None, *, mode: str = "replay", seed: int 
         base = (cycles or {}).get(c.id, c.cycle)
         runs[c.id] = TruckRun(c.id, mode, base_cycle=base, vehicle=veh, driver=driver,
                               soc_initial=(soc_initial or {}).get(c.id, c.soc_initial),
-                              decel_mps2=_braking_decel(veh, base), speed_factor=float(c.speed_factor or 1.0))
+                              decel_mps2=_braking_decel(veh, base), speed_factor=float(c.speed_factor or 1.0),
+                              vtype=c.vtype or None)
         maps[c.id] = _RouteMap(route_polyline(net, list(c.edges), vclass=c.vclass), c.start_m,
                                base.length_m)
         maps[c.id].rebuild = _rebuilder(net, c)
@@ -310,9 +311,12 @@ def run_traffic(config=None, truck_ids=None, *, mode: str = "replay", seed: int 
                 dt = ls.simulation.getDeltaT()
                 end = end_s if end_s is not None else scn.options.end_s
                 t0 = time.perf_counter()
-                run_loop(ls, {k: r for k, r in runs.items() if r.status != "error"}, maps, mode, dt,
-                         end if end is not None and end >= 0 else None, hold_charging, step_callback,
-                         stop_early)
+                others = run_loop(ls, {k: r for k, r in runs.items() if r.status != "error"}, maps, mode, dt,
+                                  end if end is not None and end >= 0 else None, hold_charging, step_callback,
+                                  stop_early, known={c.id for c in scn.trucks})
+                if info is not None:
+                    info["untracked_trucks"] = others
+                _warn_untracked(runs, others)
                 for run in runs.values():
                     run.loop_wall_s = time.perf_counter() - t0
             except InputError:
@@ -348,6 +352,33 @@ def run_traffic(config=None, truck_ids=None, *, mode: str = "replay", seed: int 
                 continue
             run.friction_forced_j, run.friction_time_j = forced_friction_j(run)
     return runs
+
+
+def _warn_untracked(runs, others) -> None:
+    """One warning when SUMO's draw of a vTypeDistribution differs from the scenario reading's: the
+    trucks that SUMO inserted as another type are not evaluated, and SUMO's own trucks of the
+    evaluated types that the reading drew as something else are not either."""
+    import warnings
+
+    from sumo_bridge.network import SumoNetworkWarning
+
+    other = sorted(vid for vid, r in runs.items() if r.status == "other_vtype")
+    n_new = sum(others.values())
+    if not other and not n_new:
+        return
+    parts = []
+    if other:
+        more = ", ..." if len(other) > 3 else ""
+        parts.append(f"{len(other)} of the scenario's trucks ({', '.join(other[:3])}{more}) were inserted by "
+                     "SUMO as another vType and are not evaluated")
+    if n_new:
+        types = ", ".join(f"{k!r} x {v}" for k, v in sorted(others.items()))
+        parts.append(f"SUMO inserted {n_new} other vehicle(s) as truck vTypes ({types}) that the scenario's "
+                     "reading drew as other types: not evaluated")
+    warnings.warn("SUMO run: " + "; ".join(parts) + ". A vTypeDistribution is drawn by SUMO with its own "
+                  "random numbers, the static reading by SUMO's router: give the trucks a vType of their own "
+                  "(not a distribution member) to evaluate the same trucks in every mode", SumoNetworkWarning,
+                  stacklevel=3)
 
 
 def _repaired_routes(cases) -> dict:

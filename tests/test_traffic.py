@@ -253,3 +253,38 @@ def test_a_truck_queued_behind_another_at_a_stop_keeps_its_reference():
     assert node == pytest.approx(stood.max(), abs=1.0)              # (its grid point)
     assert table.loc["bev_40t", "speed_shortfall_max_mps"] < 0.5
     assert table.loc["diesel_40t", "speed_shortfall_max_mps"] < 0.5
+
+
+def test_a_truck_sumo_draws_as_another_vtype_is_not_evaluated_as_a_truck(climb):
+    """A vTypeDistribution of a car and a truck type: the scenario's reading (SUMO's router) and SUMO
+    draw with their own random numbers. A vehicle the reading drew as the truck but SUMO inserted as
+    the car is not evaluated (status other_vtype), every evaluated one is a truck in SUMO, and the
+    trucks of SUMO's draw that the reading did not evaluate are counted in one warning."""
+    truck = TRUCK_VTYPE.replace('id="truck40"', 'id="truck40" probability="0.5"')
+    body = ('<vTypeDistribution id="mix">' + truck + CAR_VTYPE.replace('id="car"', 'id="car" probability="0.5"')
+            + '</vTypeDistribution>'
+            + "".join(f'<vehicle id="v{i}" type="mix" depart="{5 * i}" departSpeed="0">'
+                      '<route edges="flat climb top"/></vehicle>' for i in range(24)))
+    p = climb.parent / "mix.rou.xml"
+    p.write_text(f"<routes>{body}</routes>")
+    drawn = {}
+
+    def record(ls, t):
+        for vid in ls.simulation.getDepartedIDList():
+            drawn[vid] = ls.vehicle.getTypeID(vid)
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        runs = run_traffic(net_file=climb, route_files=[p], mode="replay", seed=3, step_callback=record)
+    assert len(drawn) == 24 and runs
+    for vid, run in runs.items():
+        if run.status == "other_vtype":
+            assert drawn[vid] == "car" and "vTypeDistribution" in run.error
+        else:
+            assert run.ok and drawn[vid] == "truck40", (vid, run.status, run.error)
+    missed = sum(1 for vid, t in drawn.items() if t == "truck40" and vid not in runs)
+    mismatched = sum(1 for r in runs.values() if r.status == "other_vtype")
+    assert mismatched + missed > 0                       # the two draws differ for this seed
+    text = " ".join(str(w.message) for w in caught if "vTypeDistribution" in str(w.message))
+    assert (f"{mismatched} of the scenario's trucks" in text) == (mismatched > 0)
+    assert (f"SUMO inserted {missed} other vehicle(s)" in text) == (missed > 0)

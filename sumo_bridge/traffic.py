@@ -307,7 +307,9 @@ def traffic_cycle(base_cycle: OperatingCycle, run) -> OperatingCycle:
     inc = np.diff(d) > 1e-6
     xs = np.concatenate([[d[0]], 0.5 * (d[:-1] + d[1:])[inc], [d[-1]]])
     vs = np.concatenate([[v[0]], v[1:][inc], [v[-1]]])
-    grid = base_cycle.distance_m
+    t = np.asarray(run.time_s, dtype=np.float64)
+    dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0
+    grid, seg = _slow_grid(base_cycle.distance_m, xs, vs, base_cycle.step_m / max(dt, 1e-3))
     v_ref = np.interp(grid, xs, vs)
     v_ref[0] = 0.0 if base_cycle.speed_ref_mps[0] <= 0 else v_ref[0]
     # the truck's own end speed (it may arrive slower than the static cycle's end target)
@@ -320,13 +322,56 @@ def traffic_cycle(base_cycle: OperatingCycle, run) -> OperatingCycle:
     # hold, Eq. 5), so the kernel follows it and ends each standstill at rest
     v_ref = _brake_feasible(grid, v_ref, [n.distance_m for n in nodes])
     cyc = OperatingCycle.from_arrays(
-        grid, v_ref, np.zeros(grid.size), speed_limit_mps=base_cycle.speed_limit_mps, nodes=nodes,
+        grid, v_ref, np.zeros(grid.size), speed_limit_mps=base_cycle.speed_limit_mps[seg], nodes=nodes,
         step_m=None, anticipate=False, name=f"{base_cycle.name}@{run.mode}", source=base_cycle.source)
     # the static cycle's own grade and elevation (the network's, accepted there; the input
-    # checks of from_arrays are for user tables and would refuse a steep junction lane)
-    opt = {k: getattr(base_cycle, k) for k in ("grade", "elevation_m", "curvature_1pm",
-                                               "speed_curve_mps", "edge_id")}
+    # checks of from_arrays are for user tables and would refuse a steep junction lane); a
+    # point added inside a segment has that segment's grade, curvature and edge
+    opt = {k: (None if getattr(base_cycle, k) is None else getattr(base_cycle, k)[seg])
+           for k in ("grade", "curvature_1pm", "speed_curve_mps", "edge_id")}
+    opt["elevation_m"] = np.interp(grid, base_cycle.distance_m, base_cycle.elevation_m)
     return replace(cyc, **opt)
+
+
+#: the shortest segment a point added for a slow sample makes [m]
+SLOW_GRID_MIN_M = 0.02
+
+
+def _slow_grid(grid, xs, vs, below_mps):
+    """The static cycle's grid with a point at every sample slower than ``below_mps`` (at
+    least :data:`SLOW_GRID_MIN_M` from the others), and for each point the index of the
+    static grid's segment (or point) it lies in.
+
+    :func:`traffic_cycle` passes the speed at which SUMO's samples are one grid step apart
+    (``step_m / dt``: 10 m/s at 10 m and 1 s), so that the cycle keeps every sample that is
+    closer to the next than the grid: the kernel's time over a segment, ``2 ds / (v0 + v1)``,
+    needs the speeds the truck had in it. On the 10 m grid alone a truck creeping in a
+    queue (0.1 m/s at one grid point, 1-2 m/s between) took ``ds / 0.06 m/s`` over a segment
+    it crossed in seconds (an outside trial on DLR-TS bologna/acosta: 1.97 h for a 2.2 km
+    trip SUMO drove in 811 s), and urban energies were 0.4-0.5 % below those with every
+    sample (now within 0.05 %).
+    """
+    slow = (vs >= STANDSTILL_MPS) & (vs < below_mps)
+    pts = xs[slow]
+    pts = pts[(pts > grid[0] + SLOW_GRID_MIN_M) & (pts < grid[-1] - SLOW_GRID_MIN_M)]
+    if pts.size:
+        k = np.searchsorted(grid, pts)
+        pts = pts[np.minimum(pts - grid[k - 1], grid[k] - pts) >= SLOW_GRID_MIN_M]
+        pts = np.unique(pts)
+        if pts.size > 1:
+            keep = np.ones(pts.size, dtype=bool)
+            last = pts[0]
+            for i in range(1, pts.size):           # greedy: each kept point SLOW_GRID_MIN_M after the last
+                if pts[i] - last < SLOW_GRID_MIN_M:
+                    keep[i] = False
+                else:
+                    last = pts[i]
+            pts = pts[keep]
+    if not pts.size:
+        return grid, np.arange(grid.size)
+    new = np.union1d(grid, pts)
+    seg = np.minimum(np.searchsorted(grid, new, side="right") - 1, grid.size - 1)
+    return new, seg
 
 
 #: a SUMO stop served within this distance before (or at) a node of the static cycle is that

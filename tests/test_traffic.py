@@ -288,3 +288,27 @@ def test_a_truck_sumo_draws_as_another_vtype_is_not_evaluated_as_a_truck(climb):
     text = " ".join(str(w.message) for w in caught if "vTypeDistribution" in str(w.message))
     assert (f"{mismatched} of the scenario's trucks" in text) == (mismatched > 0)
     assert (f"SUMO inserted {missed} other vehicle(s)" in text) == (missed > 0)
+
+
+def test_a_truck_creeping_in_a_queue_takes_the_time_sumo_took():
+    """Stop-and-go in a queue (0.2 .. 2 m/s, one SUMO sample per second, ~1 m apart): the traffic
+    cycle keeps every sample closer than a grid step, so the kernel's time over the queue is
+    SUMO's (on the 10 m grid alone a segment between two slow samples took ds / 0.1 m/s)."""
+    from sumo_bridge.traffic import TruckRun, _find_waits, traffic_cycle
+    from tests.helpers import constant_cycle
+    from vehicle_model.mission import simulate_mission
+
+    base = constant_cycle(speed_mps=8.0, length_m=600.0)
+    v = np.array([0.0] + [4.0] * 25 + [0.2, 1.2, 2.0, 1.0, 0.15] * 20 + [4.0] * 200)
+    d = np.cumsum(v)                                     # SUMO's Euler update: x += v(t + dt) dt
+    n = int(np.searchsorted(d, base.length_m))
+    v, d = v[:n], np.minimum(d[:n], base.length_m)
+    run = TruckRun("t", "replay", time_s=np.arange(n, dtype=float), distance_m=d, speed_mps=v,
+                   edge_id=np.full(n, "e", dtype=object), stopped=np.zeros(n, dtype=bool),
+                   base_cycle=base, depart_s=0.0, arrival_s=float(n - 1))
+    run.waits = _find_waits(run, 1.0)
+    cyc = traffic_cycle(base, run)
+    assert cyc.n_points > base.n_points
+    s = simulate_mission(load_preset("conventional-40t-vecto"), cyc, trace=False).summary
+    assert s["trip_time_s"] == pytest.approx(n - 1, rel=0.02)
+    assert s["max_speed_shortfall_mps"] < 0.3

@@ -174,18 +174,34 @@ def _read(path):
     return read_xml(path, "SUMO route/additional file")
 
 
+def _check_kind(f: Path, root, kind: str) -> None:
+    """InputError when a SUMO configuration or network was given as a route/additional file
+    (SUMO's option loader reads a configuration whatever its root's name: ``<input>`` with
+    ``net-file``/``route-files`` is one too)."""
+    inputs = root.find("input")
+    if root.tag in ("configuration", "sumoConfiguration") or (
+            inputs is not None and any(c.tag in ("net-file", "route-files", "additional-files")
+                                       for c in inputs)):
+        raise InputError(f"{f}: a SUMO configuration, not {kind}: use -c {f}")
+    if root.tag == "net":
+        raise InputError(f"{f}: a SUMO network, not {kind}: use -n {f}")
+
+
 def scan_demand(route_files, additional_files) -> DemandScan:
     """Read the vTypes, distributions and vehicles of the demand files (see :class:`DemandScan`).
 
     Raises
     ------
     InputError
-        An unreadable file; a vehicle id defined twice (SUMO refuses the whole scenario).
+        An unreadable file; a SUMO configuration or network among them; a vehicle id
+        defined twice (SUMO refuses the whole scenario).
     """
     scan = DemandScan()
-    for f in [*additional_files, *route_files]:
+    kinds = [(f, "an additional file") for f in additional_files] + [(f, "a route file") for f in route_files]
+    for f, kind in kinds:
         f = Path(f)
         root = _read(f)
+        _check_kind(f, root, kind)
         scan.roots.append((f, root))
         for dist in root.iter("vTypeDistribution"):
             members = [vt.get("id") for vt in dist.findall("vType")]

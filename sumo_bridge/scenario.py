@@ -43,7 +43,10 @@ A bad scenario (unreadable files, duplicate ids, no trucks) is an
 :class:`InputError`; a bad truck (unknown preset, a route or stop SUMO
 rejects, missing chargingStation, ...) is in its :attr:`TruckCase.error` and
 the others are still evaluated. Every message is one line naming the file
-and element.
+and element. Vehicles of a vType no file defines are not trucks (their
+vClass is unknown) unless marked otherwise (:mod:`sumo_bridge.truck_select`):
+they are :attr:`Scenario.undefined_vtypes`, and when there is no truck at
+all, the error names them and the fix (``-a`` the file that defines them).
 """
 
 from __future__ import annotations
@@ -65,6 +68,8 @@ from sumo_bridge.truck_select import (
     no_trucks_message,
     params_of,
     parse_vehicle_map,
+    undefined_vtypes,
+    undefined_vtypes_message,
 )
 from vehicle_model.errors import InputError
 from vehicle_model.mission import MissionResult, simulate_mission
@@ -91,6 +96,10 @@ class Scenario:
         Why vehicles that qualified were not evaluated -> how many.
     override_files : bool
         Files were given besides the configuration (SUMO gets ``-n/-r/-a`` after ``-c``).
+    undefined_vtypes : dict
+        vType id -> (file, vehicle ids) of the vehicles that are not trucks and whose
+        ``type`` no file defines (:func:`sumo_bridge.truck_select.undefined_vtypes`):
+        SUMO refuses them, so a traffic run must leave them out.
     """
 
     name: str
@@ -102,6 +111,15 @@ class Scenario:
     options: SumoOptions = SumoOptions()
     skipped: dict = field(default_factory=dict)
     override_files: bool = False
+    undefined_vtypes: dict = field(default_factory=dict)
+
+    def undefined_note(self) -> str | None:
+        """One line on :attr:`undefined_vtypes` (None when there are none)."""
+        if not self.undefined_vtypes:
+            return None
+        return undefined_vtypes_message(self.undefined_vtypes, self.configuration_file,
+                                        ": not trucks, but SUMO refuses such vehicles when it loads the "
+                                        "routes (a traffic run leaves them out)")
 
 
 @dataclass(frozen=True, eq=False)
@@ -184,8 +202,6 @@ def load_scenario(configuration_file=None, net_file=None, route_files=(), additi
             orig = _original(index, rv)
             vparams = params_of(orig)
             found = sel.model(rv.id, rv.vtype, rv.type_attr, vparams)
-            if found is None and not demand.scan.defined(rv.type_attr) and rv.vtype not in demand.vtypes:
-                found = (None, "", None)      # SUMO refuses a vehicle of an undefined vType: reported
             if found is None:
                 continue
             depart = _depart(rv.element)
@@ -199,20 +215,23 @@ def load_scenario(configuration_file=None, net_file=None, route_files=(), additi
             except Exception as exc:  # noqa: BLE001 - one broken truck never stops the others
                 case = TruckCase(rv.id, None, None, None, rv.vtype, depart, route_file=str(rv.source),
                                  error=f"{rv.source}: vehicle {rv.id!r}: internal error: "
-                                       f"{type(exc).__name__}: {exc} (please report)")
+                                       f"{type(exc).__name__}: {exc} (please report)", internal=True)
             trucks.append(case)
     _rewarn(caught, ctx["flat"], len(trucks), files["net_file"])
     if truck_ids is not None:
         missing = [t for t in truck_ids if t not in {c.id for c in trucks}]
         if missing:
             raise InputError(f"{where}: no vehicle(s) {', '.join(missing)} in the demand")
+    undefined = undefined_vtypes(demand.scan, skip=sel.may_qualify)
     if not trucks:
+        if undefined:       # the likely reason: the file with the vTypes was not given
+            raise InputError(undefined_vtypes_message(undefined, cfg))
         raise InputError(no_trucks_message(where, sel, demand.scan, sum(skipped.values())))
     name = (cfg or (rous or adds)[0]).name.split(".")[0]
     return Scenario(name=name, net_file=files["net_file"], route_files=rous, additional_files=adds,
                     trucks=tuple(trucks), configuration_file=cfg, options=replace(opts, begin_s=begin,
                                                                                   end_s=end),
-                    skipped=skipped, override_files=override)
+                    skipped=skipped, override_files=override, undefined_vtypes=undefined)
 
 
 def _rewarn(caught, n_flat, n_trucks, net_file):

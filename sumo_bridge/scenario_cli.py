@@ -14,9 +14,14 @@ background traffic are simulated.
 
 Exit status: 0 when every truck was evaluated (an infeasible mission is a
 result, not an error); 1 when a truck failed (one line
-``truck-energy: error: <truck>: <message>`` each on stderr, printed before
-the tables; the others are reported); 2 for a bad scenario (raised as
-:class:`InputError`, printed by :func:`sumo_bridge.cli.main`).
+``truck-energy: error: <truck>: <message>`` per kind of failure on stderr,
+``<n> trucks (<id>, <id>, <id>, ...): <message>`` for trucks that failed
+alike (:func:`grouped`), printed before the tables; the others are
+reported; the table lists the first :data:`TABLE_FAILURES` failed trucks,
+``--json`` and ``-o`` all); 2 for a bad scenario (raised as
+:class:`InputError`, printed by :func:`sumo_bridge.cli.main`), which
+includes every truck failing to load for one reason (a misspelt preset in
+their vType, a stopping place missing from the additional files: one line).
 """
 
 from __future__ import annotations
@@ -156,9 +161,10 @@ def _traffic(args, scenario, trace=False):
     except ValueError as exc:
         raise InputError(f"--sumo-args: {exc}") from None
     info: dict = {}
+    refused = [vid for _f, ids in scenario.undefined_vtypes.values() for vid in ids]   # SUMO would stop
     runs = run_traffic(scenario=scenario, mode=mode, seed=getattr(args, "seed", None), extra_args=extra,
                        sumo_log=getattr(args, "sumo_log", None), info=info,
-                       driver=getattr(args, "driver", None) or "model")
+                       driver=getattr(args, "driver", None) or "model", exclude=refused)
     for text in info.get("overridden", []):
         print(f"truck-energy: note: SUMO run: overridden by the command line: {text}", file=sys.stderr)
     for line in _run_notes(runs):
@@ -202,40 +208,84 @@ def _evaluate(scenario, soc_initial, trace, missions) -> list[TruckEvaluation]:
     return [keep[c.id] if c.id in keep else done[c.id] for c in scenario.trucks]
 
 
-def _run_notes(runs) -> list[str]:
-    """The traffic runs' notes (a reroute, another route than the router's), one line per kind:
-    the first truck's note and how many trucks have one like it (numbers aside)."""
+#: failed trucks listed in the summary table (the others are counted; --json and -o list all)
+TABLE_FAILURES = 20
+
+
+def grouped(items, *, numbers: bool = False, shown: int = 3) -> list[str]:
+    """Per-truck messages ``[(truck id, message), ...]`` as one line per kind, in first-seen order.
+
+    Two messages are of one kind when they are identical once the truck's
+    own id is taken out (a stop id ``'<truck>.stop0'`` included) and, with
+    ``numbers``, every number. A kind of one truck is ``"<truck>: <message>"``;
+    of several ``"<n> trucks (<id>, <id>, <id>, ...): <the first's message>"``.
+    """
     import re
 
     groups: dict = {}
-    for vid, run in runs.items():
-        if run.status != "ok":
-            continue                     # its error line says it
-        for note in run.notes:
-            groups.setdefault(re.sub(r"\d+(\.\d+)?", "#", note), []).append((vid, note))
+    for vid, msg in items:
+        key = re.sub(rf"(?<![\w.]){re.escape(vid)}(?!\w)", "<truck>", msg) if vid else msg
+        if numbers:
+            key = re.sub(r"\d+(\.\d+)?", "#", key)
+        groups.setdefault(key, []).append((vid, msg))
     lines = []
-    for items in groups.values():
-        vid, note = items[0]
-        more = f" (and {len(items) - 1} more truck(s) like it)" if len(items) > 1 else ""
-        lines.append(f"{vid}: {note}{more}")
+    for members in groups.values():
+        ids = [vid for vid, _m in members]
+        if len(ids) == 1:
+            lines.append(f"{ids[0]}: {members[0][1]}")
+        else:
+            names = ", ".join(ids[:shown]) + (", ..." if len(ids) > shown else "")
+            lines.append(f"{len(ids)} trucks ({names}): {members[0][1]}")
     return lines
 
 
+def _run_notes(runs) -> list[str]:
+    """The traffic runs' notes (a reroute, another route than the router's), one line per kind
+    (numbers aside, :func:`grouped`)."""
+    return grouped([(vid, note) for vid, run in runs.items() if run.status == "ok"   # else its error says it
+                    for note in run.notes], numbers=True)
+
+
 def _notes(scenario) -> list[str]:
-    """One line per kind of remark of the loading (aggregated over the trucks)."""
+    """One line per kind of remark of the loading (aggregated over the trucks, :func:`grouped`)."""
     lines = []
     for why, n in scenario.skipped.items():
         o = scenario.options
         window = f" [{o.begin_s or 0:g}, {'end' if o.end_s is None or o.end_s < 0 else f'{o.end_s:g}'}) s"
         lines.append(f"{n} truck(s) {why}{window if 'window' in why else ''}: not evaluated")
-    groups: dict = {}
-    for c in scenario.trucks:
-        for note in c.notes if c.error is None else ():
-            groups.setdefault(note, []).append(c.id)
-    for note, ids in groups.items():
-        names = ", ".join(ids[:3]) + (", ..." if len(ids) > 3 else "")
-        lines.append(f"{len(ids)} truck(s) ({names}): {note}")
+    undefined = scenario.undefined_note()
+    if undefined:
+        lines.append(undefined)
+    lines += grouped([(c.id, note) for c in scenario.trucks if c.error is None for note in c.notes])
     return lines
+
+
+def _error_lines(evaluations) -> list[str]:
+    """One line per kind of failure (:func:`grouped`), messages on one line each."""
+    return grouped([(ev.id, " ".join(str(ev.error).split())) for ev in evaluations if not ev.ok])
+
+
+def _bad_input(scenario) -> str | None:
+    """The one line when every truck of the scenario failed to load for one reason (exit 2):
+    a mistake in the input, not a result. None otherwise."""
+    cases = scenario.trucks
+    if not cases or any(c.error is None or c.internal for c in cases):
+        return None
+    lines = grouped([(c.id, " ".join(c.error.split())) for c in cases])
+    return lines[0] if len(lines) == 1 else None
+
+
+def _table_rows(evaluations) -> tuple[list[dict], int]:
+    """The summary table's rows: every evaluated truck and the first :data:`TABLE_FAILURES`
+    failed ones; and how many failed ones are left out."""
+    rows, failed = [], 0
+    for ev in evaluations:
+        if not ev.ok:
+            failed += 1
+            if failed > TABLE_FAILURES:
+                continue
+        rows.append(_table_row(ev))
+    return rows, max(failed - TABLE_FAILURES, 0)
 
 
 def run_scenario_evaluate(args) -> int:
@@ -258,6 +308,9 @@ def run_scenario_evaluate(args) -> int:
         vehicle=args.vehicle, step_m=args.step, vehicle_map=getattr(args, "vehicle_map", None),
         vclasses=tuple(_split(getattr(args, "vclass", None))) or TRUCK_VCLASSES)
     flush_warnings()
+    bad = _bad_input(scenario)
+    if bad is not None:
+        raise InputError(bad)
     for line in _notes(scenario):
         print(f"truck-energy: note: {line}", file=sys.stderr)
     mode = getattr(args, "traffic", "none") or "none"
@@ -283,9 +336,8 @@ def run_scenario_evaluate(args) -> int:
     status = set_status(args, 1 if failed else 0)
     # the failures first (stderr), so that a closed stdout cannot hide them
     flush_warnings()
-    for ev in failed:
-        print(f"truck-energy: error: {ev.id}: {' '.join(str(ev.error).split())}", file=sys.stderr,
-              flush=True)
+    for line in _error_lines(failed):
+        print(f"truck-energy: error: {line}", file=sys.stderr, flush=True)
     if hasattr(args, "trips_per_day"):
         for ev in evaluations:
             if ev.ok:
@@ -331,7 +383,10 @@ def run_scenario_evaluate(args) -> int:
         from sumo_bridge.reports import format_table
 
         print(f"scenario {scenario.name}: {len(evaluations)} truck(s), {run.label}")
-        print(format_table([_table_row(ev) for ev in evaluations]))
+        rows, hidden = _table_rows(evaluations)
+        print(format_table(rows))
+        if hidden:
+            print(f"... {hidden} more failed (see the errors above)")
         for ev in evaluations:
             if ev.ok and ev.result.to_dict()["nodes"]:
                 print()

@@ -65,6 +65,8 @@ class TruckCase:
         Node id -> the stop's ``until`` [s] (absolute simulation time).
     notes : tuple of str
         Remarks (route repaired, departPos not deterministic, ...).
+    internal : bool
+        ``error`` is an internal error (a bug), not a mistake in the input.
     """
 
     id: str
@@ -85,6 +87,7 @@ class TruckCase:
     speed_factor: float = 1.0
     until_s: dict = field(default_factory=dict)
     notes: tuple = ()
+    internal: bool = False
 
 
 
@@ -137,9 +140,16 @@ def _model(spec, owner, file, where, vt_where, rv, ctx):
     if spec.endswith(".toml") and not (base / spec).is_file() and cfg is not None:
         base = cfg.parent
     key = (spec, str(base))
+    who = f"{where if file == 'vehicle' else vt_where}: param {PARAM_VEHICLE}={spec!r}"
+    failed = ("failed", who, str(base))       # one look-up per vType, however many trucks use it
+    if failed in ctx["models"]:
+        raise InputError(ctx["models"][failed])
     if key not in ctx["models"]:
-        who = where if file == "vehicle" else vt_where
-        ctx["models"][key] = resolve_model(spec, base, f"{who}: param {PARAM_VEHICLE}={spec!r}")
+        try:
+            ctx["models"][key] = resolve_model(spec, base, who)
+        except InputError as exc:
+            ctx["models"][failed] = str(exc)
+            raise
     return ctx["models"][key]
 
 

@@ -12,6 +12,12 @@ applies wins:
 3. the vehicle's own ``<param key="truck_energy.vehicle" value=.../>``;
 4. its vType's param (a distribution member's params count).
 
+A vehicle whose ``type`` is defined in no route or additional file has no
+vClass: it is a truck only by rule 1 on that id, by its own param or by
+``truck_ids`` (then it is a truck with an error, since SUMO refuses it);
+the others are counted per vType (:func:`undefined_vtypes`) and said once
+(:func:`undefined_vtypes_message`).
+
 :class:`Selection` applies these rules; :meth:`Selection.may_qualify` is the
 cheap test on the user's XML that decides what is handed to the router, and
 :func:`no_trucks_message` explains an empty result.
@@ -25,7 +31,7 @@ from dataclasses import dataclass, field
 from vehicle_model.errors import InputError
 
 __all__ = ["PARAM_SOC_INITIAL", "PARAM_VEHICLE", "Selection", "TRUCK_VCLASSES", "no_trucks_message",
-           "parse_vehicle_map"]
+           "parse_vehicle_map", "undefined_vtypes", "undefined_vtypes_message"]
 
 #: vType/vehicle param naming the vehicle model (preset name or TOML file)
 PARAM_VEHICLE = "truck_energy.vehicle"
@@ -97,9 +103,10 @@ class Selection:
         CLI's current folder).
         """
         vt_el, vt_file = self._vt(vtype_id)
-        vclass = self.scan.vclass(vtype_id)
+        # a vType defined nowhere has no vClass (SUMO refuses the vehicle): only the rules by id apply
+        vclass = self.scan.vclass(vtype_id) if self.scan.defined(vtype_id) else None
         for key in (vtype_id, type_attr, vclass):
-            if key in self.vehicle_map:
+            if key is not None and key in self.vehicle_map:
                 return self.vehicle_map[key], f"--vehicle-map {key}={self.vehicle_map[key]}", None
         named = vehicle_params.get(PARAM_VEHICLE) or params_of(vt_el).get(PARAM_VEHICLE)
         if self.vehicle is not None and (vclass in self.vclasses or named):
@@ -121,7 +128,9 @@ class Selection:
             return True
         type_attr = el.get("type", "DEFAULT_VEHTYPE")
         if not self.scan.defined(type_attr):
-            return True           # SUMO rejects it: reported as that vehicle's error
+            # its vClass is unknown: a truck only by its vType id in the map (SUMO refuses it;
+            # reported once per vType, :func:`undefined_vtypes_message`)
+            return type_attr in self.vehicle_map
         for member in self.scan.members(type_attr):
             if self.model(vid, member, type_attr, {}) is not None:
                 return True
@@ -162,3 +171,51 @@ def no_trucks_message(where: str, selection: Selection, scan, skipped_window: in
                "value=\"PRESET\"/> in the vType")
     return (f"{where}: no trucks to evaluate: seen {n} vehicle/trip/flow element(s) (by vClass: {seen}; "
             f"by type: {types}); {why}")
+
+
+def undefined_vtypes(scan, skip=None) -> dict:
+    """``{type id: (file, [vehicle/trip/flow ids])}`` of the vehicles whose ``type`` no file defines.
+
+    The file is where the first such vehicle is; SUMO refuses every one of
+    them when it loads the routes. ``skip(element)``: leave these out (the
+    ones that are trucks anyway, each reported with its error).
+    """
+    out: dict = {}
+    for el, f in scan.vehicles:
+        t = el.get("type", "DEFAULT_VEHTYPE")
+        if not scan.defined(t) and not (skip is not None and skip(el)):
+            out.setdefault(t, (f, []))[1].append(el.get("id", ""))
+    return out
+
+
+def _vehicles(n: int) -> str:
+    return f"{n:,} vehicle{'s' if n != 1 else ''}"
+
+
+def undefined_vtypes_message(undefined: dict, configuration=None, more: str = "") -> str:
+    """One line naming the vTypes no file defines, how many vehicles use each, and the fix.
+
+    Parameters
+    ----------
+    undefined : dict
+        :func:`undefined_vtypes`.
+    configuration : path, optional
+        The ``.sumocfg`` (the fix names its ``<additional-files>``).
+    more : str
+        Said between the fact and the fix (``": SUMO refuses ..."``).
+    """
+    by_file: dict = {}
+    for t, (f, ids) in sorted(undefined.items(), key=lambda kv: -len(kv[1][1])):
+        by_file.setdefault(str(f), []).append((t, len(ids)))
+    parts, n_types = [], len(undefined)
+    for f, items in by_file.items():
+        shown = [f"{t!r} ({_vehicles(n)})" for t, n in items[:4]]
+        if len(items) > 4:
+            rest = sum(n for _t, n in items[4:])
+            shown.append(f"{len(items) - 4} more ({_vehicles(rest)})")
+        names = shown[0] if len(shown) == 1 else ", ".join(shown[:-1]) + " and " + shown[-1]
+        parts.append(f"{f}: vType{'s' if len(items) > 1 else ''} {names}")
+    verb, it = ("are", "them") if n_types > 1 else ("is", "it")
+    fix = (f"add the file that defines {it} to <additional-files> of {configuration}"
+           if configuration is not None else f"give the file that defines {it} with -a")
+    return f"{'; '.join(parts)} {verb} not defined in the route or additional files{more}: {fix}"

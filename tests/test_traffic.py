@@ -312,3 +312,30 @@ def test_a_truck_creeping_in_a_queue_takes_the_time_sumo_took():
     s = simulate_mission(load_preset("conventional-40t-vecto"), cyc, trace=False).summary
     assert s["trip_time_s"] == pytest.approx(n - 1, rel=0.02)
     assert s["max_speed_shortfall_mps"] < 0.3
+
+
+def test_a_stop_holds_for_as_long_as_sumo_held_the_truck_and_its_queue():
+    """The traffic cycle's stop node: the time SUMO held the truck there (its stopped samples; SUMO
+    may hold it past the stop's until), plus the time it queued standing just before the stop
+    (counted as a wait, and no more lost from the trip time)."""
+    from sumo_bridge.traffic import TruckRun, _find_waits, traffic_cycle
+    from tests.helpers import constant_cycle
+    from vehicle_model.cycle import Node
+
+    base = constant_cycle(speed_mps=8.0, length_m=600.0).with_nodes(
+        [Node(distance_m=300.0, service_time_s=60.0, id="pier")])
+    # drive to 290 m, queue 40 s at 290 m (the stopping place busy), creep to 299 m, held 150 s
+    d = np.concatenate([np.linspace(0.0, 290.0, 60), np.full(40, 290.0), np.linspace(292.0, 299.0, 4),
+                        np.full(150, 299.0), np.linspace(305.0, 600.0, 60)])
+    n = d.size
+    v = np.r_[0.0, np.diff(d)]
+    stopped = np.zeros(n, dtype=bool)
+    stopped[104:254] = True
+    run = TruckRun("t", "replay", time_s=np.arange(n, dtype=float), distance_m=d, speed_mps=v,
+                   edge_id=np.full(n, "e", dtype=object), stopped=stopped, base_cycle=base, depart_s=0.0,
+                   arrival_s=float(n - 1))
+    run.waits = _find_waits(run, 1.0)
+    assert [(w["id"], w["duration_s"]) for w in run.waits] == [("queue@e", 40.0)]
+    node = {n_.id: n_ for n_ in traffic_cycle(base, run).nodes}["pier"]
+    assert node.distance_m == pytest.approx(299.0, abs=1.0)
+    assert node.service_time_s == pytest.approx(150.0 + 40.0)

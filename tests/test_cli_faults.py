@@ -332,7 +332,10 @@ def test_warning_of_a_flat_route_is_one_line(tmp_path, capsys):
 # ------------------------------------------------------------------ one broken truck (exit 1)
 BROKEN = {
     "edge_unknown": (vehicle("bad", edges="depot NOPE townA_rural_exit"), "unknown edge 'NOPE'"),
-    "undefined_vtype": (vehicle("bad", vtype="nosuch"), "vType 'nosuch' is not defined"),
+    # a truck by its own param (a vehicle of an undefined vType is no truck otherwise: test_scenario_errors.py)
+    "undefined_vtype": (vehicle("bad", vtype="nosuch", body='    <param key="truck_energy.vehicle" '
+                                                            'value="bev-40t"/>\n'),
+                        "vType 'nosuch' is not defined"),
     "cs_missing": (vehicle("bad", body='    <stop chargingStation="ghost" duration="60"/>\n'),
                    "chargingStation 'ghost' is not in the additional files"),
     "stop_edge_not_on_route": (vehicle("bad", body='    <stop lane="motorway_M3_0" duration="60"/>\n'),
@@ -400,11 +403,14 @@ def test_broken_trucks_do_not_stop_a_traffic_run(tmp_path, capsys, mode):
 
 
 def test_undefined_vtype_with_vehicle_option_is_reported(tmp_path, capsys):
-    """N27: --vehicle does not hide a vehicle whose vType is not defined."""
+    """N27: --vehicle does not hide a vehicle whose vType is not defined: its vClass is unknown, so it
+    is no truck, and one note says that SUMO refuses it."""
     cfg = scenario(tmp_path, GOOD + vehicle("bad", vtype="nosuch"))
     code, out, err = run(capsys, "-c", cfg, "--vehicle", "bev-40t")
-    assert code == 1 and "vType 'nosuch' is not defined" in one_error(err)
-    assert "scenario s: 2 truck(s)" in out
+    (line,) = err.strip().splitlines()
+    assert code == 0 and line.startswith("truck-energy: note: ")
+    assert "vType 'nosuch' (1 vehicle) is not defined" in line
+    assert "scenario s: 1 truck(s)" in out
 
 
 def test_duplicate_vehicle_ids(tmp_path, capsys):

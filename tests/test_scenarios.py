@@ -271,13 +271,15 @@ def test_negative_mass_after_unloading(tmp_path, capsys):
                            "bev_80t.stop1", "negative")
 
 
-def test_all_trucks_broken_exit_1(tmp_path, capsys):
+def test_all_trucks_broken_alike_exit_2(tmp_path, capsys):
+    """Every truck failing to load for one reason is one input mistake (tests/test_scenario_errors.py)."""
     cfg = copy_scenario(INTERCITY, tmp_path / "s")
     rou = tmp_path / "s" / "intercity-136km.rou.xml"
     edit(rou, 'chargingStation="cs_service_68km"', 'chargingStation="cs_nowhere"')
-    code, _out, err = run(capsys, "-c", cfg, "--json")
-    assert code == 1
-    assert len(error_lines(err)) == 2
+    code, out, err = run(capsys, "-c", cfg, "--json")
+    assert code == 2 and out == ""
+    (line,) = err.strip().splitlines()
+    assert line.startswith("truck-energy: error: 2 trucks (diesel_80t, bev_80t): ") and "'cs_nowhere'" in line
 
 
 def test_bad_soc_initial_param(tmp_path, capsys):

@@ -166,7 +166,9 @@ SCENARIOS: dict[str, dict] = {
         vehicles=_bad(vtype="tomlV"),
         files={"valueerror.toml": "ice_curve_strings"},
     ),
-    "undefined_vtype": dict(vehicles=_bad(vtype="nosuch")),
+    # a truck by its own param: a vehicle of an undefined vType is no truck otherwise (its vClass is unknown)
+    "undefined_vtype": dict(vehicles=_bad(vtype="nosuch", body='    <param key="truck_energy.vehicle" '
+                                                               'value="bev-40t"/>\n')),
     "unknown_preset": dict(vtypes=_vtype("nosuch", "bev-999t"), vehicles=_bad(vtype="nosuch")),
     "vclass_not_allowed": dict(
         vtypes=_vtype("ped", "bev-40t", 'vClass="pedestrian"'), vehicles=_bad(vtype="ped")

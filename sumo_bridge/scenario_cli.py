@@ -161,10 +161,9 @@ def _traffic(args, scenario, trace=False):
     except ValueError as exc:
         raise InputError(f"--sumo-args: {exc}") from None
     info: dict = {}
-    refused = [vid for _f, ids in scenario.undefined_vtypes.values() for vid in ids]   # SUMO would stop
     runs = run_traffic(scenario=scenario, mode=mode, seed=getattr(args, "seed", None), extra_args=extra,
                        sumo_log=getattr(args, "sumo_log", None), info=info,
-                       driver=getattr(args, "driver", None) or "model", exclude=refused)
+                       driver=getattr(args, "driver", None) or "model")   # (leaves out undefined vTypes)
     for text in info.get("overridden", []):
         print(f"truck-energy: note: SUMO run: overridden by the command line: {text}", file=sys.stderr)
     for line in _run_notes(runs):

@@ -215,7 +215,8 @@ def run_traffic(config=None, truck_ids=None, *, mode: str = "replay", seed: int 
         ``step_callback(libsumo, time_s)`` after every step.
     exclude : sequence of str
         Vehicles left out of the SUMO run (:func:`filter_demand`); trucks whose
-        case has an error are left out as well.
+        case has an error are left out as well, and so are the vehicles of a
+        vType no file defines (``Scenario.undefined_vtypes``: SUMO refuses them).
     scenario : sumo_bridge.scenario.Scenario, optional
         The loaded scenario (else it is loaded from the files).
     sumo_log : path, optional
@@ -254,6 +255,9 @@ def run_traffic(config=None, truck_ids=None, *, mode: str = "replay", seed: int 
 
         ids = None if truck_ids is None else [t for t in truck_ids if t not in set(exclude)]
         scn = load_scenario(config, net_file, route_files, additional_files, step_m=step_m, truck_ids=ids)
+    # vehicles of a vType no file defines are no trucks, and SUMO refuses to load them: left out
+    exclude = tuple(exclude) + tuple(vid for _f, ids in getattr(scn, "undefined_vtypes", {}).values()
+                                     for vid in ids)
     cases = _cases(scn, truck_ids, exclude)
     broken = [c for c in cases if c.error is not None]
     good = [c for c in cases if c.error is None]

@@ -40,10 +40,10 @@ MODES = [("replay (--driver sumo)", "replay", "sumo"), ("replay", "replay", "mod
          ("coupled", "coupled", "model")]
 HEADER = ("| configuration | truck | mode | energy none → traffic [kWh] | Δ energy | "
           "friction share none → traffic | forced friction [kWh] | Δ time on road | "
-          "Δ by cause [kWh]: stop-and-go / forced braking / speed / route / other |\n"
+          "Δ by cause [kWh]: stop-and-go / forced braking / speed / route / start-end speed / other |\n"
           "|---|---|---|---|---|---|---|---|---|")
 CAUSES = ["delta_stop_go_kwh", "delta_forced_braking_kwh", "delta_speed_kwh",
-          "delta_route_kwh", "delta_other_kwh"]
+          "delta_route_kwh", "delta_ends_kwh", "delta_other_kwh"]
 COLUMNS = HEADER.splitlines()[0].strip("| ").split(" | ")
 
 

@@ -106,6 +106,7 @@ _CAUSE_COLS = [
     ("truck", "truck", "{}"), ("energy_delta_kwh", "Δ energy kWh", "{:+.2f}"),
     ("delta_stop_go_kwh", "stop-and-go", "{:+.2f}"), ("delta_forced_braking_kwh", "forced braking", "{:+.2f}"),
     ("delta_speed_kwh", "speed (aero)", "{:+.2f}"), ("delta_route_kwh", "route", "{:+.2f}"),
+    ("delta_ends_kwh", "start/end speed", "{:+.2f}"),
     ("delta_other_kwh", "other", "{:+.2f}"),
 ]
 

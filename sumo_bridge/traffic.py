@@ -525,8 +525,12 @@ def energy_causes(none: dict, traffic: dict, forced_friction_j: float = 0.0,
     comes back:
 
     * ``route``: SUMO drove another route (``E_none`` on SUMO's route minus
-      on the resolved one) plus ``k`` x the rolling, potential and kinetic
-      differences on the grid;
+      on the resolved one) plus ``k`` x the rolling and potential differences
+      on the grid;
+    * ``ends`` (start and end speed): ``k`` x the kinetic difference, i.e.
+      ``1/2 m (v_end^2 - v_start^2)`` of the two runs: SUMO inserted the truck
+      slower (or faster) than its ``departSpeed``, or it left the network at
+      another speed (the static cycle starts at ``departSpeed`` for free);
     * ``stop_go`` (waiting, stop-and-go): ``k (d braking - F_forced) - dR``,
       the kinetic energy braked away at extra standstills and slow-downs and
       regained, less what regeneration recovered (the model burns nothing
@@ -541,7 +545,7 @@ def energy_causes(none: dict, traffic: dict, forced_friction_j: float = 0.0,
     Returns
     -------
     dict
-        ``route_kwh, stop_go_kwh, forced_braking_kwh, speed_kwh, other_kwh``
+        ``route_kwh, ends_kwh, stop_go_kwh, forced_braking_kwh, speed_kwh, other_kwh``
         (their sum is ``E_traffic - E_none``).
     """
     base = none_on_sumo_route if none_on_sumo_route is not None else none
@@ -556,7 +560,8 @@ def energy_causes(none: dict, traffic: dict, forced_friction_j: float = 0.0,
 
     forced = forced_friction_j if forced_friction_j == forced_friction_j else 0.0   # NaN -> 0
     forced = min(max(forced, 0.0), max(bt.get("friction_brake", 0.0), 0.0))
-    out = {"route_kwh": (e_base - e_none) + k * (d("rolling") + d("potential") + d("kinetic")),
+    out = {"route_kwh": (e_base - e_none) + k * (d("rolling") + d("potential")),
+           "ends_kwh": k * d("kinetic"),
            "stop_go_kwh": k * (d("braking") - forced) - (r_t - r_n),
            "forced_braking_kwh": k * forced,
            "speed_kwh": k * d("aero")}
@@ -658,7 +663,7 @@ def compare_to_none(runs: dict, vehicles: dict | None = None, soc_initial: dict 
         friction_none_kwh, friction_traffic_kwh, friction_share_none,
         friction_share_traffic`` (friction brake / all braking at the wheel),
         ``friction_forced_kwh`` (:func:`forced_friction_j`) and the causes of
-        the energy difference (:func:`energy_causes`): ``delta_route_kwh,
+        the energy difference (:func:`energy_causes`): ``delta_route_kwh, delta_ends_kwh,
         delta_stop_go_kwh, delta_forced_braking_kwh, delta_speed_kwh,
         delta_other_kwh``. ``energy_*_kwh`` is fuel energy (LHV) + battery energy.
     """

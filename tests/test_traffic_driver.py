@@ -165,7 +165,8 @@ def test_a_car_braking_hard_ahead_is_attributed_to_traffic(hilly):
     assert row["delta_forced_braking_kwh"] > 0.05
     assert row["friction_share_traffic"] > row["friction_share_none"]
     assert row["energy_traffic_kwh"] > row["energy_none_kwh"]
-    causes = sum(row[f"delta_{k}_kwh"] for k in ("route", "stop_go", "forced_braking", "speed", "other"))
+    causes = sum(row[f"delta_{k}_kwh"] for k in ("route", "ends", "stop_go", "forced_braking", "speed",
+                                                      "other"))
     assert causes == pytest.approx(row["energy_traffic_kwh"] - row["energy_none_kwh"], abs=1e-9)
 
 
@@ -181,8 +182,12 @@ def test_energy_causes_add_up_and_separate():
     assert c["speed_kwh"] == pytest.approx(k * -0.1e8)
     assert c["forced_braking_kwh"] == pytest.approx(k * 0.18e8)
     assert c["stop_go_kwh"] == pytest.approx(k * (0.46e8 - 0.18e8))
-    assert c["route_kwh"] == pytest.approx(0.0)
+    assert c["route_kwh"] == pytest.approx(0.0) and c["ends_kwh"] == pytest.approx(0.0)
     assert sum(c.values()) == pytest.approx(10.0)
+    # inserted slower than departSpeed: less kinetic energy at the start is the truck's to supply
+    slow = {**traffic, "energy_breakdown_j": {**traffic["energy_breakdown_j"], "kinetic": 0.2e8}}
+    c2 = energy_causes(none, slow, forced_friction_j=0.18e8)
+    assert c2["ends_kwh"] == pytest.approx(k * 0.2e8) and c2["route_kwh"] == pytest.approx(0.0)
 
 
 def test_regeneration_aware_braking_rate():

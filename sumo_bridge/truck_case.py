@@ -219,6 +219,10 @@ def truck_case(rv, orig, vparams, found, depart, ctx):
                 _cycle(rv, given, stops, vclass, max_speed, factor, length, [], where, ctx)
             return fail(rv.error, model)
         cyc, start, end, v0 = _cycle(rv, edges, stops, vclass, max_speed, factor, length, notes, where, ctx)
+        if v0 >= START_MOVING_NOTE_MPS:
+            dspeed = rv.element.get("departSpeed") or ctx["opts"].default_depart_speed
+            notes.append(f"departSpeed {dspeed!r}: the truck starts moving, as SUMO inserts it; the kinetic "
+                         "energy of that start is not part of its energy (it counts on a short trip)")
     except InputError as exc:
         return fail(str(exc), model)
     until_s = {}
@@ -228,6 +232,10 @@ def truck_case(rv, orig, vparams, found, depart, ctx):
     return TruckCase(rv.id, model, cyc, soc0, rv.vtype, depart, route_file=str(rv.source), edges=edges,
                      stops=stops, vclass=vclass, start_m=start, end_m=end, speed_initial_mps=v0,
                      max_speed_mps=max_speed, speed_factor=factor, until_s=until_s, notes=tuple(notes))
+
+
+#: a truck that starts at least this fast gets a note: its start's kinetic energy is free [m/s]
+START_MOVING_NOTE_MPS = 5.0
 
 
 def _position(text, lane_len, default, what, notes, where):

@@ -375,3 +375,18 @@ def test_any_configuration_root_is_read_as_sumo_reads_it(tmp_path, capsys):
     assert code == 0 and "diesel_80t" in out and "bev_80t" in out, err
     code, _out, err = run(capsys, "-c", cfg.parent / "intercity-136km.rou.xml")
     assert code == 2 and "not a SUMO configuration (root element <routes>" in err
+
+
+def test_a_truck_inserted_moving_gets_one_note(tmp_path, capsys):
+    """departSpeed > 0: the cycle starts at that speed as SUMO inserts the truck; its kinetic energy
+    at the start is not part of the energy, and a note says so (an outside trial: a BEV on a 3 km
+    port route at 0.58 kWh/km, 4 kWh of free start on a 3 kWh trip); a truck that starts at rest
+    gets none."""
+    cfg = copy_scenario(INTERCITY, tmp_path / "s")
+    edit(tmp_path / "s" / "intercity-136km.rou.xml",
+         'id="diesel_80t" type="conventional-80t" depart="0.00" departSpeed="0"',
+         'id="diesel_80t" type="conventional-80t" depart="0.00" departSpeed="20"')
+    code, _out, err = run(capsys, "-c", cfg)
+    notes = [line for line in err.splitlines() if "starts moving" in line]
+    assert code == 0 and len(notes) == 1 and "diesel_80t" in notes[0] and "departSpeed '20" in notes[0]
+    assert "bev_80t" not in notes[0]

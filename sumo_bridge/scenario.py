@@ -265,22 +265,28 @@ def _depart(el) -> float | None:
 
 # --------------------------------------------------------------------------- evaluate
 def _mission(case, soc, trace):
-    """The mission of one truck; stops with ``until`` dwell until then (iterated to a fixed point)."""
-    res = simulate_mission(case.vehicle, case.cycle, soc_initial=soc, trace=trace)
-    if not case.until_s or case.depart_s is None:
+    """The mission of one truck; stops with ``until`` dwell until then (:func:`mission_until`)."""
+    return mission_until(case.vehicle, case.cycle, case.until_s, case.depart_s, soc, trace)
+
+
+def mission_until(vehicle, cycle, until_s, depart_s, soc=None, trace=True):
+    """:func:`~vehicle_model.mission.simulate_mission`, stops with ``until`` [s] (node id -> absolute
+    simulation time) dwelling until then when the truck arrives earlier (iterated to a fixed point:
+    a longer dwell delays the arrivals after it); ``depart_s`` is the truck's SUMO ``depart`` [s]."""
+    res = simulate_mission(vehicle, cycle, soc_initial=soc, trace=trace)
+    if not until_s or depart_s is None:
         return res
-    cycle = case.cycle
     base = {n.id: n.service_time_s for n in cycle.nodes}
-    for _ in range(len(case.until_s) + 1):
+    for _ in range(len(until_s) + 1):
         arrival = {n["id"]: n["arrival_time_s"] for n in res.to_dict()["nodes"]}
-        nodes = tuple(replace(n, service_time_s=max(base[n.id], case.until_s[n.id] - case.depart_s
+        nodes = tuple(replace(n, service_time_s=max(base[n.id], until_s[n.id] - depart_s
                                                      - arrival.get(n.id, 0.0)))
-                      if n.id in case.until_s else n for n in cycle.nodes)
+                      if n.id in until_s else n for n in cycle.nodes)
         if all(abs(a.service_time_s - b.service_time_s) < 1e-6 for a, b in zip(nodes, cycle.nodes,
                                                                                 strict=True)):
             break
         cycle = replace(cycle, nodes=nodes)
-        res = simulate_mission(case.vehicle, cycle, soc_initial=soc, trace=trace)
+        res = simulate_mission(vehicle, cycle, soc_initial=soc, trace=trace)
     return res
 
 

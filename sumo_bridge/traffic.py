@@ -132,6 +132,10 @@ class TruckRun:
         The vType the scenario's reading resolved for the truck (a distribution's
         drawn member); a truck SUMO inserts with another type is not tracked
         (status ``other_vtype``).
+    until_s, depart_nominal_s : dict, float or None
+        The stops' ``until`` (node id -> absolute time [s]) and the truck's
+        ``depart`` [s] from the scenario: the ``none`` mission dwells until then, as
+        the static evaluation does (:func:`sumo_bridge.scenario.mission_until`).
     """
 
     id: str
@@ -167,6 +171,8 @@ class TruckRun:
     friction_time_j: float = math.nan
     mission_traffic: object = None
     vtype: str | None = None
+    until_s: dict = field(default_factory=dict)
+    depart_nominal_s: float | None = None
 
     @property
     def ok(self) -> bool:
@@ -498,11 +504,12 @@ def forced_friction_j(run: TruckRun, vehicle=None) -> tuple[float, float]:
 
 
 # --------------------------------------------------------------------------- evaluation
-def _evaluate(vehicle, cycle, soc_initial, trace=True):
-    """Mission summary and result (:func:`vehicle_model.mission.simulate_mission`)."""
-    from vehicle_model.mission import simulate_mission
+def _evaluate(vehicle, cycle, soc_initial, trace=True, until_s=None, depart_s=None):
+    """Mission summary and result (:func:`vehicle_model.mission.simulate_mission`; with ``until_s``
+    the stops with ``until`` dwell until then, :func:`sumo_bridge.scenario.mission_until`)."""
+    from sumo_bridge.scenario import mission_until
 
-    res = simulate_mission(vehicle, cycle, soc_initial=soc_initial, trace=trace)
+    res = mission_until(vehicle, cycle, until_s, depart_s, soc_initial, trace)
     return res.to_dict(), res
 
 
@@ -595,11 +602,12 @@ def evaluate_run(run: TruckRun, vehicle=None, soc_initial=None, trace: bool = Fa
         raise InputError(f"{run.id}: no vehicle model (vType param truck_energy.vehicle, --vehicle "
                          "or --vehicle-map)")
     static = run.resolved_cycle if run.resolved_cycle is not None else run.base_cycle
-    none, _ = _evaluate(vehicle, static, soc, trace=False)
+    none, _ = _evaluate(vehicle, static, soc, trace=False, until_s=run.until_s, depart_s=run.depart_nominal_s)
     out = {"none": none, "traffic": None, "traffic_result": None, "shortfall": None, "none_sumo_route": None,
            "sumo_trip_time_s": run.arrival_s - run.depart_s}
     if run.resolved_cycle is not None:
-        out["none_sumo_route"], _ = _evaluate(vehicle, run.base_cycle, soc, trace=False)
+        out["none_sumo_route"], _ = _evaluate(vehicle, run.base_cycle, soc, trace=False, until_s=run.until_s,
+                                              depart_s=run.depart_nominal_s)
     if run.ok and run.cycle is not None:
         traffic, out["traffic_result"] = _evaluate(vehicle, run.cycle, soc, trace=trace)
         out["traffic"] = traffic

@@ -275,7 +275,7 @@ def run_traffic(config=None, truck_ids=None, *, mode: str = "replay", seed: int 
         runs[c.id] = TruckRun(c.id, mode, base_cycle=base, vehicle=veh, driver=driver,
                               soc_initial=(soc_initial or {}).get(c.id, c.soc_initial),
                               decel_mps2=_braking_decel(veh, base), speed_factor=float(c.speed_factor or 1.0),
-                              vtype=c.vtype or None)
+                              vtype=c.vtype or None, until_s=dict(c.until_s or {}), depart_nominal_s=c.depart_s)
         maps[c.id] = _RouteMap(route_polyline(net, list(c.edges), vclass=c.vclass), c.start_m,
                                base.length_m)
         maps[c.id].rebuild = _rebuilder(net, c)

@@ -339,3 +339,29 @@ def test_a_stop_holds_for_as_long_as_sumo_held_the_truck_and_its_queue():
     node = {n_.id: n_ for n_ in traffic_cycle(base, run).nodes}["pier"]
     assert node.distance_m == pytest.approx(299.0, abs=1.0)
     assert node.service_time_s == pytest.approx(150.0 + 40.0)
+
+
+def test_a_stop_with_until_dwells_until_then_in_the_comparison_too(climb):
+    """A stop with until: the comparison's none mission waits until then as the static evaluation
+    does (before, it left at once: 'trip none' far below the summary's trip time), and the traffic
+    mission holds as long as SUMO held the truck (SUMO's tripinfo duration)."""
+    from sumo_bridge.scenario import evaluate_scenario, load_scenario
+
+    rou = _routes(climb.parent, '<vehicle id="truck" type="truck40" depart="0" departSpeed="0">'
+                                '<route edges="flat climb top"/>'
+                                '<stop lane="climb_0" endPos="1400" until="900"/></vehicle>',
+                  name="until.rou.xml")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        scn = load_scenario(net_file=climb, route_files=[rou])
+        static = {ev.id: ev.result.to_dict() for ev in evaluate_scenario(scn, trace=False)}["truck"]
+        runs = run_traffic(scenario=scn, mode="replay")
+        row = compare_to_none(runs).set_index("truck").loc["truck"]
+    assert static["trip_time_s"] > 900.0
+    assert row["trip_time_none_s"] == pytest.approx(static["trip_time_s"], rel=1e-9)
+    run = runs["truck"]
+    held = float(run.stopped.sum())                             # SUMO's samples at the stop, 1 s each
+    left = float(run.time_s[np.flatnonzero(run.stopped)[-1]])
+    assert left == pytest.approx(900.0, abs=1.0)                # SUMO held it until then
+    (stop,) = [n for n in run.mission_traffic.to_dict()["nodes"] if not n["id"].startswith(("wait", "queue"))]
+    assert stop["dwell_time_s"] == pytest.approx(held, abs=1e-9)

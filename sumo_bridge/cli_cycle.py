@@ -39,7 +39,7 @@ def add_parser(subparsers):
     g = p.add_mutually_exclusive_group(required=True)
     g.add_argument("--route", metavar='"E1 E2 ..."', help="route edge ids, space separated")
     g.add_argument("--from", dest="from_edge", metavar="EDGE",
-                   help="first edge (with --to: shortest path for vClass truck)")
+                   help="first edge (with --to: the fastest path for vClass truck, as SUMO's router)")
     p.add_argument("--to", dest="to_edge", metavar="EDGE", help="last edge (with --from)")
     p.add_argument("--lane-index", type=int, default=None, metavar="K",
                    help="preferred lane index, 0 = rightmost (default: rightmost lane allowing "

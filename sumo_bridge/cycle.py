@@ -361,7 +361,8 @@ def cycle_from_route(
     edges : sequence of str or str, optional
         Route edge ids (a string is split at whitespace).
     from_edge, to_edge : str, optional
-        Instead of ``edges``: the shortest path permitted for ``vclass``.
+        Instead of ``edges``: the fastest path permitted for ``vclass``
+        (:func:`sumo_bridge.network.resolve_route`, as SUMO's router routes a trip).
     lane_index : int, optional
         Preferred lane index (0 = rightmost); default the rightmost lane
         allowing ``vclass`` (:func:`sumo_bridge.network.route_polyline`).

@@ -96,6 +96,7 @@ class CompactNet:
         self._lane_allow = self.lane_allow.tolist()
         self._conn_allow = self.conn_allow.tolist()
         self._lane_length = self.lane_length_m.tolist()
+        self._lane_speed = self.lane_speed_mps.tolist()
         self._edge_out: dict = {}
 
     # ------------------------------------------------------------------ sizes and ids
@@ -212,13 +213,19 @@ class CompactNet:
                 out[e2] = ok
         return out
 
-    def shortest_path(self, from_edge: int, to_edge: int, vclass):
-        """sumolib's ``Net.getShortestPath(a, b, vClass=vclass)`` on this network.
+    def edge_speed(self, edge: int) -> float:
+        """The speed limit of the edge's lane that :meth:`edge_length` measures [m/s]."""
+        return self._lane_speed[self._edge_lane_start[edge]]
+
+    def shortest_path(self, from_edge: int, to_edge: int, vclass, fastest: bool = False):
+        """sumolib's ``Net.getShortestPath(a, b, vClass=vclass)`` on this network (with
+        ``fastest``: ``Net.getFastestPath``).
 
         Dijkstra over edges; the cost of entering an edge is its length plus the
-        shortest via-lane chain of the allowed connections to it; ties are broken
-        as sumolib's heap breaks them (by edge id). Returns the list of edge
-        numbers from ``from_edge`` to ``to_edge``, or None when there is no path.
+        shortest via-lane chain of the allowed connections to it (``fastest``: each
+        length over its speed limit, the travel time); ties are broken as sumolib's
+        heap breaks them (by edge id). Returns the list of edge numbers from
+        ``from_edge`` to ``to_edge``, or None when there is no path.
         """
         ids = self.edge_ids
         dist = {from_edge: (0.0, None)}
@@ -240,10 +247,10 @@ class CompactNet:
             for e2, conns in self.allowed_out(e1, vclass).items():
                 if e2 in seen:
                     continue
-                new = cost + self.edge_length(e2)
+                new = cost + self.edge_length(e2) / (self.edge_speed(e2) if fastest else 1.0)
                 key = (e1, e2)
                 if key not in internal_cost:
-                    internal_cost[key] = self._internal_cost(conns)
+                    internal_cost[key] = self._internal_cost(conns, fastest)
                 extra = internal_cost[key]
                 if extra is not None:
                     new += extra
@@ -252,16 +259,16 @@ class CompactNet:
                     heapq.heappush(q, (new, ids[e2], ids[e1], e2))
         return None
 
-    def _internal_cost(self, conns):
+    def _internal_cost(self, conns, fastest: bool = False):
         """sumolib's ``Net.getInternalPath``: the least via-chain length [m] of the
-        connections, None if none has a via lane."""
+        connections (``fastest``: travel time [s]), None if none has a via lane."""
         best = None
         for c in conns:
             chain = self.via_chain(c)
             if chain:
                 cost = 0
                 for ln in chain:
-                    cost += self._lane_length[ln]
+                    cost += self._lane_length[ln] / (self._lane_speed[ln] if fastest else 1.0)
                 if best is None or cost < best:
                     best = cost
         return best

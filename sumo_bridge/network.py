@@ -172,7 +172,7 @@ def _edge(net, edge_id, what="route") -> int:
     return e
 
 
-def resolve_route(net, edges=None, from_edge=None, to_edge=None, vclass="truck"):
+def resolve_route(net, edges=None, from_edge=None, to_edge=None, vclass="truck", fastest: bool = True):
     """A validated list of (normal) edge ids for a route.
 
     Parameters
@@ -184,10 +184,12 @@ def resolve_route(net, edges=None, from_edge=None, to_edge=None, vclass="truck")
         ``<route edges="...">``). Internal edges (ids starting with ``:``)
         are dropped: the walk adds them.
     from_edge, to_edge : str, optional
-        Instead of ``edges``: the shortest path (by length, internal lanes
-        included) from ``from_edge`` to ``to_edge`` that ``vclass`` may use
-        (sumolib's ``net.getShortestPath(a, b, vClass=vclass)``, computed by
-        :meth:`CompactNet.shortest_path`).
+        Instead of ``edges``: the fastest path (travel time at the lanes' speed
+        limits, internal lanes included, as SUMO's router routes a trip) from
+        ``from_edge`` to ``to_edge`` that ``vclass`` may use (sumolib's
+        ``net.getFastestPath(a, b, vClass=vclass)``, computed by
+        :meth:`CompactNet.shortest_path`); with ``fastest=False`` the shortest
+        (by length, ``getShortestPath``).
     vclass : str
         SUMO vehicle class the route must permit.
 
@@ -216,7 +218,7 @@ def resolve_route(net, edges=None, from_edge=None, to_edge=None, vclass="truck")
                                  "give normal edges")
             if not net.edge_allows(e, vclass):
                 raise InputError(f"route: edge {net.edge_ids[e]!r} does not allow vClass {vclass}")
-        path = net.shortest_path(a, b, vclass)
+        path = net.shortest_path(a, b, vclass, fastest=fastest)
         if path is None:
             raise InputError(f"route: no path for vClass {vclass} from edge {from_edge!r} "
                              f"to edge {to_edge!r}")

@@ -125,7 +125,7 @@ def test_which_vehicles_are_evaluated(demand_scenario):
     by_id = {c.id: c for c in scn.trucks}
     assert by_id["v_mix"].vtype == "sattel" and by_id["v_mix"].vclass == "trailer"
     assert any("repaired" in n for n in by_id["sparse"].notes)
-    assert not by_id["v_rep"].notes
+    assert not any("repaired" in n for n in by_id["v_rep"].notes)   # a repeated route is no repair
     assert scn.options.seed == 7 and scn.options.end_s == 400.0
 
 

@@ -166,7 +166,9 @@ def test_route_length_is_sum_of_lane_lengths(grid_net):
     path, cost = ref.getShortestPath(a, b, vClass="truck", withInternal=True)
     ids = [e.getID() for e in path if e.getFunction() == ""]
     net = load_network(grid_net)
-    assert resolve_route(net, from_edge="e00_10", to_edge="e23_33") == ids   # sumolib's path
+    assert resolve_route(net, from_edge="e00_10", to_edge="e23_33", fastest=False) == ids   # sumolib's path
+    fast, _t = ref.getFastestPath(a, b, vClass="truck")
+    assert resolve_route(net, from_edge="e00_10", to_edge="e23_33") == [e.getID() for e in fast]
     pl = route_polyline(net, ids)
     assert any(s.internal for s in pl.spans)
     assert pl.length_m == pytest.approx(cost, rel=0.005)
@@ -181,8 +183,9 @@ def test_route_length_is_sum_of_lane_lengths(grid_net):
         targets |= {ref.getLane(c.getViaLaneID()).getEdge().getID()
                     for c in ref.getLane(s0.lane_id).getOutgoing() if c.getViaLaneID()}
         assert s1.edge_id in targets
-    c = cycle_from_route(net, from_edge="e00_10", to_edge="e23_33")
-    assert c.length_m == pytest.approx(pl.length_m, abs=c.step_m)
+    c = cycle_from_route(net, from_edge="e00_10", to_edge="e23_33")            # the fastest path's
+    fast_pl = route_polyline(net, resolve_route(net, from_edge="e00_10", to_edge="e23_33"))
+    assert c.length_m == pytest.approx(fast_pl.length_m, abs=c.step_m)
     assert c.elevation_m[-1] == pytest.approx(3 * 5 + 3 * 3, abs=0.5)
     # shortest paths between every pair of edges of the grid are sumolib's (ties included)
     normal = [e for e in ref.getEdges(withInternal=False)]
@@ -190,6 +193,10 @@ def test_route_length_is_sum_of_lane_lengths(grid_net):
         for e2 in normal[1::4]:
             want, _cost = ref.getShortestPath(e1, e2, vClass="truck")
             got = net.shortest_path(net.edge_index[e1.getID()], net.edge_index[e2.getID()], "truck")
+            assert [net.edge_ids[e] for e in got] == [e.getID() for e in want]
+            want, _t = ref.getFastestPath(e1, e2, vClass="truck")
+            got = net.shortest_path(net.edge_index[e1.getID()], net.edge_index[e2.getID()], "truck",
+                                    fastest=True)
             assert [net.edge_ids[e] for e in got] == [e.getID() for e in want]
 
 

@@ -175,13 +175,11 @@ def _read(path):
 
 
 def _check_kind(f: Path, root, kind: str) -> None:
-    """InputError when a SUMO configuration or network was given as a route/additional file
-    (SUMO's option loader reads a configuration whatever its root's name: ``<input>`` with
-    ``net-file``/``route-files`` is one too)."""
-    inputs = root.find("input")
-    if root.tag in ("configuration", "sumoConfiguration") or (
-            inputs is not None and any(c.tag in ("net-file", "route-files", "additional-files")
-                                       for c in inputs)):
+    """InputError when a SUMO configuration (:func:`sumo_bridge.sumocfg.is_configuration`) or a
+    network was given as a route/additional file."""
+    from sumo_bridge.sumocfg import is_configuration
+
+    if is_configuration(root):
         raise InputError(f"{f}: a SUMO configuration, not {kind}: use -c {f}")
     if root.tag == "net":
         raise InputError(f"{f}: a SUMO network, not {kind}: use -n {f}")

@@ -16,7 +16,7 @@ from pathlib import Path
 from sumo_bridge.network import read_xml
 from vehicle_model.errors import InputError
 
-__all__ = ["SumoOptions", "parse_sumocfg", "scenario_files"]
+__all__ = ["SumoOptions", "is_configuration", "parse_sumocfg", "scenario_files"]
 
 _SPLIT = re.compile(r"[,\s]+")
 
@@ -72,6 +72,15 @@ def _option_float(root, tag, p):
 _OTHER_ROOTS = frozenset({"net", "routes", "additional", "additionals", "edges", "nodes", "connections",
                           "tlLogics", "types", "trips", "meandata", "tripinfos", "fcd-export",
                           "emission-export", "vehroutes", "polygons", "data"})
+
+
+def is_configuration(root) -> bool:
+    """Whether a parsed XML root is a SUMO configuration given where a route, additional or
+    network file was expected: a ``<configuration>`` or ``<sumoConfiguration>`` root, or any root
+    with an ``<input>`` naming files (SUMO's option loader reads it whatever the root's name)."""
+    inputs = root.find("input")
+    return root.tag in ("configuration", "sumoConfiguration") or (
+        inputs is not None and any(c.tag in ("net-file", "route-files", "additional-files") for c in inputs))
 
 
 def parse_sumocfg(path) -> dict:

@@ -255,7 +255,7 @@ def _find_waits(run, dt):
     if moving.size:
         stand[: moving[0]] = False
     node_m = np.array([n.distance_m for n in base.nodes])
-    stops_m = np.concatenate([node_m, [base.length_m, 0.0]])
+    ends_m = np.array([0.0, base.length_m])
     waits = []
     i, n = 0, stand.size
     while i < n:
@@ -275,7 +275,7 @@ def _find_waits(run, dt):
             edge = str(run.edge_id[i])
             waits.append({"id": f"queue@{edge}", "edge": edge, "distance_m": d, "time_s": float(run.time_s[i]),
                           "duration_s": dur, "stop_m": float(node_m[k])})
-        elif np.min(np.abs(stops_m - d)) > WAIT_MERGE_STEPS * step:
+        elif np.min(np.abs(ends_m - d)) > WAIT_MERGE_STEPS * step:
             if waits and "stop_m" not in waits[-1] and d - waits[-1]["distance_m"] <= WAIT_MERGE_STEPS * step:
                 waits[-1]["duration_s"] += dur          # creeping in a queue: one node
             else:
@@ -331,7 +331,7 @@ def traffic_cycle(base_cycle: OperatingCycle, run) -> OperatingCycle:
     v_ref[-1] = min(float(base_cycle.speed_ref_mps[-1]), float(vs[-1]))
     waits = [Node(distance_m=min(w["distance_m"], base_cycle.length_m), service_time_s=w["duration_s"],
                   id=w["id"]) for w in run.waits if "stop_m" not in w]
-    nodes = _stops_where_served(base_cycle.nodes, d, getattr(run, "stopped", None), run.time_s,
+    nodes = _stops_where_served(base_cycle.nodes, d, getattr(run, "stopped", None), t, dt,
                                 [w for w in run.waits if "stop_m" in w]) + tuple(waits)
     # SUMO's Euler update stops a truck within one step at no distance: a reference that
     # slows faster than REPLAY_DECEL_MAX_MPS2 brakes earlier (no faster than a truck's brakes
@@ -395,7 +395,7 @@ def _slow_grid(grid, xs, vs, below_mps):
 STOP_SNAP_M = 200.0
 
 
-def _stops_where_served(nodes, dist_m, stopped, time_s=None, queues=()) -> tuple:
+def _stops_where_served(nodes, dist_m, stopped, time_s=None, dt=1.0, queues=()) -> tuple:
     """The static cycle's nodes, each where and as long as SUMO's truck stood for it.
 
     SUMO parks a truck anywhere in a stop's range: behind another vehicle in the
@@ -408,8 +408,8 @@ def _stops_where_served(nodes, dist_m, stopped, time_s=None, queues=()) -> tuple
     otherwise the node stays. Without this the reference stood twice, once where
     SUMO stopped and once at the node, and rose from 0 within a grid step after it.
 
-    With ``time_s`` (the samples' times [s]) the matched node's service time is
-    the time SUMO held the truck there (its stopped samples; SUMO may hold a
+    With ``time_s`` (the samples' times [s], SUMO's step ``dt`` [s]) the matched
+    node's service time is the time SUMO held the truck there (its stopped samples; SUMO may hold a
     truck past a stop's ``until``, e.g. trucks leaving a parking area one by
     one), so the mission dwells ``max(loading, SUMO's stop, charging)`` (Eq. 27).
     The time the truck queued for a stop (``queues``: :func:`_find_waits`'
@@ -420,28 +420,29 @@ def _stops_where_served(nodes, dist_m, stopped, time_s=None, queues=()) -> tuple
     if not nodes:
         return nodes
     node_m = np.array([n.distance_m for n in nodes], dtype=np.float64)
-    out = list(nodes)
+    queued = np.zeros(len(nodes))                                # per node: the time queued for it [s]
     for w in queues:
-        j = int(np.argmin(np.abs(node_m - w["stop_m"])))
-        out[j] = replace(out[j], service_time_s=out[j].service_time_s + w["duration_s"])
-    queued = {j: out[j].service_time_s - nodes[j].service_time_s for j in range(len(nodes))}
-    if stopped is None or len(stopped) != len(dist_m) or not np.any(stopped):
-        return tuple(sorted(out, key=lambda n: n.distance_m))
-    at = np.flatnonzero(np.asarray(stopped, dtype=bool))
-    last = np.r_[np.diff(at) > 1, True]
-    ends, starts = at[last], at[np.r_[True, last[:-1]]]          # each stopped run's last and first
-    t = None if time_s is None or len(time_s) != len(dist_m) else np.asarray(time_s, dtype=np.float64)
-    dt = float(np.median(np.diff(t))) if t is not None and t.size > 1 else 0.0
-    moved = set()
-    for i0, i1 in zip(starts, ends, strict=True):
-        x = dist_m[i1]
-        gap = node_m - x                                       # >= 0: the node lies ahead of the truck
-        order = [j for j in np.argsort(np.abs(gap)) if j not in moved and -1.0 <= gap[j] <= STOP_SNAP_M]
-        if order:
-            j = int(order[0])
-            moved.add(j)
-            held = {} if t is None else {"service_time_s": float(t[i1] - t[i0] + dt) + queued[j]}
-            out[j] = replace(out[j], distance_m=float(min(x, node_m[j])), **held)
+        queued[int(np.argmin(np.abs(node_m - w["stop_m"])))] += w["duration_s"]
+    service = [n.service_time_s + q for n, q in zip(nodes, queued, strict=True)]
+    where = list(node_m)
+    if stopped is not None and len(stopped) == len(dist_m) and np.any(stopped):
+        at = np.flatnonzero(np.asarray(stopped, dtype=bool))
+        last = np.r_[np.diff(at) > 1, True]
+        ends, starts = at[last], at[np.r_[True, last[:-1]]]      # each stopped run's last and first
+        timed = time_s is not None and len(time_s) == len(dist_m)
+        moved = set()
+        for i0, i1 in zip(starts, ends, strict=True):
+            x = dist_m[i1]
+            gap = node_m - x                                   # >= 0: the node lies ahead of the truck
+            order = [j for j in np.argsort(np.abs(gap)) if j not in moved and -1.0 <= gap[j] <= STOP_SNAP_M]
+            if order:
+                j = int(order[0])
+                moved.add(j)
+                where[j] = min(x, node_m[j])
+                if timed:
+                    service[j] = float(time_s[i1] - time_s[i0] + dt) + queued[j]
+    out = [replace(n, distance_m=float(x), service_time_s=float(ts))
+           for n, x, ts in zip(nodes, where, service, strict=True)]
     return tuple(sorted(out, key=lambda n: n.distance_m))
 
 

@@ -186,9 +186,10 @@ def run_loop(ls, runs, maps, mode, dt, end_s, hold_charging, step_callback=None,
                 continue
             if vid in tracked and vid not in done:
                 run = runs[vid]
-                if run.vtype and get_type(vid) != run.vtype:
+                vt = get_type(vid) if run.vtype else None
+                if vt is not None and vt != run.vtype:
                     run.status = "other_vtype"
-                    run.error = (f"SUMO inserted it as vType {get_type(vid)!r}, not {run.vtype!r} as the "
+                    run.error = (f"SUMO inserted it as vType {vt!r}, not {run.vtype!r} as the "
                                  "scenario's reading drew (a vTypeDistribution: SUMO draws with its own random "
                                  "numbers); not evaluated in this run")
                     done.add(vid)

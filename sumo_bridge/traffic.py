@@ -374,7 +374,7 @@ def _slow_grid(grid, xs, vs, below_mps):
         k = np.searchsorted(grid, pts)
         pts = pts[np.minimum(pts - grid[k - 1], grid[k] - pts) >= SLOW_GRID_MIN_M]
         pts = np.unique(pts)
-        if pts.size > 1:
+        if pts.size > 1 and np.any(np.diff(pts) < SLOW_GRID_MIN_M):    # (rare: samples ~0.1 m apart)
             keep = np.ones(pts.size, dtype=bool)
             last = pts[0]
             for i in range(1, pts.size):           # greedy: each kept point SLOW_GRID_MIN_M after the last

@@ -111,9 +111,11 @@ def test_a_signalled_batch_stops_its_workers_and_resumes_identically(small, tmp_
         assert len(lines) == 1 and "resume" in lines[0] and "Traceback" not in err, err
     # no worker or resource tracker is left behind (after SIGKILL the workers notice their parent died)
     wait_for(lambda: not session_processes(proc.pid), 20, "the batch's processes to exit")
-    assert not list((out / "results").glob(".*.tmp"))
-    stored = table(read_results(out))
+    if sig != signal.SIGKILL:      # a writer killed by SIGKILL cannot remove its half-written file
+        assert not list((out / "results").glob(".*.tmp"))
+    stored = table(read_results(out))           # a half-written part is never read as a result
     assert 0 < len(stored) < 12
     assert stored.equals(ref[ref["case_id"].isin(stored["case_id"])].reset_index(drop=True))
     rep = run_batch(load_spec(spec), out, workers=1, progress=False, plot=False)
     assert rep.n_skipped == len(stored) and table(rep.results).equals(ref)
+    assert not list((out / "results").glob(".*.tmp"))       # the resumed run removed what was left

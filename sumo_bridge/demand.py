@@ -60,8 +60,8 @@ from pathlib import Path
 
 from vehicle_model.errors import InputError
 
-__all__ = ["DEFAULT_LENGTH_M", "DemandScan", "ResolvedDemand", "ResolvedVehicle", "cache_dir",
-           "file_digest", "resolve_demand", "scan_demand"]
+__all__ = ["DEFAULT_LENGTH_M", "DemandScan", "ResolvedDemand", "ResolvedVehicle", "VEHICLE_TAGS",
+           "cache_dir", "file_digest", "resolve_demand", "scan_demand"]
 
 #: environment variable: folder of the on-disk caches (default ``$XDG_CACHE_HOME/sumo-truck-energy``)
 CACHE_ENV = "TRUCK_ENERGY_CACHE"
@@ -77,7 +77,8 @@ SUMO_DEFAULT_VTYPES = {"": "passenger", "DEFAULT_VEHTYPE": "passenger", "DEFAULT
                        "DEFAULT_BIKETYPE": "bicycle", "DEFAULT_CONTAINERTYPE": "ignoring",
                        "DEFAULT_TAXITYPE": "taxi", "DEFAULT_RAILTYPE": "rail"}
 
-_VEHICLE_TAGS = ("vehicle", "trip", "flow")
+#: the elements read as vehicles (top level of a route/additional file), as SUMO loads them
+VEHICLE_TAGS = ("vehicle", "trip", "flow")
 _DEMAND_TAGS = ("vType", "vTypeDistribution", "route", "routeDistribution")
 _PLACE_TAGS = ("busStop", "trainStop", "containerStop", "parkingArea", "chargingStation", "taz", "tazs",
                "overheadWireSegment")
@@ -208,7 +209,7 @@ def scan_demand(route_files, additional_files) -> DemandScan:
         for vt in root.iter("vType"):
             scan.vtypes[vt.get("id")] = (vt, f)
         for el in root:
-            if el.tag not in _VEHICLE_TAGS:
+            if el.tag not in VEHICLE_TAGS:
                 continue
             vid = el.get("id", "")
             if vid in scan.sources:

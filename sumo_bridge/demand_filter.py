@@ -4,13 +4,17 @@ SUMO refuses a whole route file when one vehicle in it is broken; the static
 loader (:mod:`sumo_bridge.scenario`) reports such a truck on its own and
 :func:`sumo_bridge.traffic.run_traffic` (``exclude=``) runs SUMO on the copies
 that :func:`filter_demand` writes, so that the other trucks and the
-background traffic are still simulated.
+background traffic are still simulated. "Vehicle" means what the static
+loader reads as one (:func:`sumo_bridge.demand.scan_demand`): a top-level
+``<vehicle>``, ``<trip>`` or ``<flow>``; persons and containers are neither
+read nor dropped.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
+from sumo_bridge.demand import VEHICLE_TAGS
 from sumo_bridge.network import read_xml
 
 __all__ = ["filter_demand"]
@@ -47,8 +51,10 @@ def filter_demand(route_files, additional_files, drop_vehicles, folder, routes=N
     SUMO refuses a whole route file when one vehicle in it is broken (an
     unknown edge, a stop off its route, an undefined vType, a vType with a
     bad attribute ...). This writes, into ``folder``, copies of the route and
-    additional files without the ``<vehicle>`` elements in ``drop_vehicles``,
-    and without the top-level ``<vType>`` elements that only those vehicles
+    additional files without the ``<vehicle>``, ``<trip>`` and ``<flow>``
+    elements whose ids are in ``drop_vehicles`` (the elements
+    :func:`sumo_bridge.demand.scan_demand` reads; a flow by its own id),
+    and without the top-level ``<vType>`` elements that only those
     used (a vType SUMO rejects fails the run even when unused). Background
     traffic, other vTypes, stopping places and every other element are kept
     as they are. Files that need no change are returned unchanged.
@@ -72,7 +78,7 @@ def filter_demand(route_files, additional_files, drop_vehicles, folder, routes=N
     dropped_types, used = set(), set()
     for _f, _kind, root in roots:
         for el in list(root):
-            if el.tag == "vehicle" and el.get("id") in drop:
+            if el.tag in VEHICLE_TAGS and el.get("id") in drop:
                 dropped_types.add(el.get("type") or "")
                 root.remove(el)
                 root.set("_changed", "1")

@@ -204,6 +204,37 @@ def test_traffic_run_leaves_undefined_vtype_vehicles_out(tmp_path, capsys):
     assert comp["good"]["status"] == "ok" and comp["good"]["energy_traffic_kwh"] > 0
 
 
+def test_traffic_run_leaves_undefined_vtype_trips_and_flows_out(tmp_path, capsys):
+    """A <trip> and a <flow> of an undefined vType are reported with the vehicles (one line) and left
+    out of SUMO's input like them (SUMO stopped on them before); the copy differs only by them."""
+    import xml.etree.ElementTree as ET
+
+    from sumo_bridge.demand_filter import filter_demand
+
+    odd = ('  <trip id="tripU" type="undefinedType" depart="1" from="depot" to="townA_urban"/>\n'
+           '  <flow id="flowU" type="undefinedType" begin="0" end="20" number="3" from="depot" '
+           'to="townA_urban"/>\n')
+    cfg = scenario(tmp_path, GOOD + odd + CARS)
+    rou = tmp_path / "s.rou.xml"
+    scn = load_scenario(cfg)
+    assert {k: ids for k, (_f, ids) in scn.undefined_vtypes.items()} == {
+        "undefinedType": ["tripU", "flowU"], "private": ["car0", "car1", "car2"]}
+    drop = [vid for _f, ids in scn.undefined_vtypes.values() for vid in ids]
+    (tmp_path / "copy").mkdir()
+    (copy,), adds = filter_demand(scn.route_files, scn.additional_files, drop, tmp_path / "copy")
+    assert adds == list(scn.additional_files)
+    kept = ET.fromstring(f"<routes>{VTYPES}{GOOD}</routes>")
+    assert ET.canonicalize(ET.tostring(ET.parse(copy).getroot()), strip_text=True) == \
+        ET.canonicalize(ET.tostring(kept), strip_text=True)
+    assert "undefinedType" in rou.read_text()                 # the user's file is left as it is
+    code, out, err = run(capsys, "-c", cfg, "--traffic", "replay", "--seed", "1", "--json")
+    assert code == 0, err
+    assert "vTypes 'private' (3 vehicles) and 'undefinedType' (2 vehicles) are not defined" in err
+    assert not error_lines(err)
+    comp = {r["truck"]: r for r in json.loads(out)["traffic_comparison"]}
+    assert comp["good"]["status"] == "ok" and comp["good"]["energy_traffic_kwh"] > 0
+
+
 # ------------------------------------------------------------------ a configuration as a route file
 @pytest.mark.parametrize("root", ["configuration", "sumoConfiguration"])
 def test_sumocfg_given_as_route_or_additional_file(tmp_path, capsys, root):

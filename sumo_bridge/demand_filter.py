@@ -5,7 +5,7 @@ loader (:mod:`sumo_bridge.scenario`) reports such a truck on its own and
 :func:`sumo_bridge.traffic.run_traffic` (``exclude=``) runs SUMO on the copies
 that :func:`filter_demand` writes, so that the other trucks and the
 background traffic are still simulated. "Vehicle" means what the static
-loader reads as one (:func:`sumo_bridge.demand.scan_demand`): a top-level
+loader reads as one (:func:`sumo_bridge.demand_scan.scan_demand`): a top-level
 ``<vehicle>``, ``<trip>`` or ``<flow>``; persons and containers are neither
 read nor dropped.
 """
@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from sumo_bridge.demand import VEHICLE_TAGS
+from sumo_bridge.demand_scan import VEHICLE_TAGS
 from sumo_bridge.network import read_xml
 
 __all__ = ["filter_demand"]
@@ -53,7 +53,7 @@ def filter_demand(route_files, additional_files, drop_vehicles, folder, routes=N
     bad attribute ...). This writes, into ``folder``, copies of the route and
     additional files without the ``<vehicle>``, ``<trip>`` and ``<flow>``
     elements whose ids are in ``drop_vehicles`` (the elements
-    :func:`sumo_bridge.demand.scan_demand` reads; a flow by its own id),
+    :func:`sumo_bridge.demand_scan.scan_demand` reads; a flow by its own id),
     and without the top-level ``<vType>`` elements that only those
     used (a vType SUMO rejects fails the run even when unused). Background
     traffic, other vTypes, stopping places and every other element are kept

@@ -246,7 +246,14 @@ class _RouteMap:
 
 
 def _find_waits(run, dt):
-    """Standstills in traffic (not at a scheduled stop, not at the start/end) -> list of dict."""
+    """Standstills in traffic (not at a scheduled stop, not before the first move) -> list of dict.
+
+    A standstill near the route's start or end is a wait too: a truck SUMO inserts moving
+    (departSpeed avg/max) may stop a few metres later at its first junction, another may stand
+    behind a leader just before its arrival; both are in SUMO's trip time (before, standstills
+    within two grid steps of the ends were dropped: an outside trial's replay trip time was
+    281 s where SUMO's tripinfo said 555 s, with a 275 s wait 10 m after the insertion).
+    """
     base = run.base_cycle
     step = base.step_m
     stand = (run.speed_mps < STANDSTILL_MPS) & ~run.stopped
@@ -255,7 +262,6 @@ def _find_waits(run, dt):
     if moving.size:
         stand[: moving[0]] = False
     node_m = np.array([n.distance_m for n in base.nodes])
-    ends_m = np.array([0.0, base.length_m])
     waits = []
     i, n = 0, stand.size
     while i < n:
@@ -275,13 +281,12 @@ def _find_waits(run, dt):
             edge = str(run.edge_id[i])
             waits.append({"id": f"queue@{edge}", "edge": edge, "distance_m": d, "time_s": float(run.time_s[i]),
                           "duration_s": dur, "stop_m": float(node_m[k])})
-        elif np.min(np.abs(ends_m - d)) > WAIT_MERGE_STEPS * step:
-            if waits and "stop_m" not in waits[-1] and d - waits[-1]["distance_m"] <= WAIT_MERGE_STEPS * step:
-                waits[-1]["duration_s"] += dur          # creeping in a queue: one node
-            else:
-                edge = str(run.edge_id[i])
-                waits.append({"id": f"wait@{edge}", "edge": edge, "distance_m": d,
-                              "time_s": float(run.time_s[i]), "duration_s": dur})
+        elif waits and "stop_m" not in waits[-1] and d - waits[-1]["distance_m"] <= WAIT_MERGE_STEPS * step:
+            waits[-1]["duration_s"] += dur              # creeping in a queue: one node
+        else:
+            edge = str(run.edge_id[i])
+            waits.append({"id": f"wait@{edge}", "edge": edge, "distance_m": d,
+                          "time_s": float(run.time_s[i]), "duration_s": dur})
         i = j + 1
     return waits
 

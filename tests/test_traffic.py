@@ -314,6 +314,39 @@ def test_a_truck_creeping_in_a_queue_takes_the_time_sumo_took():
     assert s["max_speed_shortfall_mps"] < 0.3
 
 
+def test_a_standstill_near_the_route_ends_is_a_wait_and_keeps_its_time():
+    """A truck SUMO inserts moving (departSpeed avg/max) that stops 7 m later behind a queue, and
+    one that stands 5 m before its arrival: both standstills are waits, and the trip time is
+    SUMO's. Before, standstills within two grid steps of the route's start or end were dropped (an
+    outside trial on DLR-TS port_cologne/port_brunswick: replay trip times 18..274 s short of
+    SUMO's tripinfo, e.g. 281 s for a 555 s trip with a 275 s wait at its first junction)."""
+    from sumo_bridge.traffic import TruckRun, _find_waits, traffic_cycle
+    from tests.helpers import constant_cycle
+    from vehicle_model.mission import simulate_mission
+
+    base = constant_cycle(speed_mps=8.0, length_m=600.0)
+    # inserted at 6 m/s, brakes to a standstill at 7 m, stands 25 s, drives on at 8 m/s; brakes
+    # to a standstill 17 m before the end, stands 30 s, arrives
+    go = np.arange(0.5, 8.01, 0.5)
+    start = np.r_[6.0, 4.0, 2.5, 0.5, [0.0] * 25, go]
+    brake = np.arange(7.5, 0.4, -0.5)
+    cruise = int((590.0 - (start.sum() - start[0]) - brake.sum()) / 8.0)
+    v = np.r_[start, [8.0] * cruise, brake, [0.0] * 30, go]
+    d = np.cumsum(v) - v[0]                               # SUMO's Euler update: x += v(t + dt) dt
+    n = int(np.searchsorted(d, base.length_m)) + 1
+    v, d = v[:n], np.minimum(d[:n], base.length_m)
+    stand = np.nonzero(v < 0.1)[0]
+    assert d[stand[0]] == pytest.approx(7.0) and base.length_m - d[stand[-1]] < 20.0
+    run = TruckRun("t", "replay", time_s=np.arange(n, dtype=float), distance_m=d, speed_mps=v,
+                   edge_id=np.full(n, "e", dtype=object), stopped=np.zeros(n, dtype=bool),
+                   base_cycle=base, depart_s=0.0, arrival_s=float(n - 1))
+    run.waits = _find_waits(run, 1.0)
+    assert [(w["id"], w["duration_s"]) for w in run.waits] == [("wait@e", 25.0), ("wait@e", 30.0)]
+    assert run.wait_time_s == pytest.approx(np.sum(v < 0.1))       # SUMO's waitingTime
+    s = simulate_mission(load_preset("conventional-40t-vecto"), traffic_cycle(base, run), trace=False).summary
+    assert s["trip_time_s"] == pytest.approx(n - 1, abs=6.0)       # SUMO's duration (was 55 s short)
+
+
 def test_a_stop_holds_for_as_long_as_sumo_held_the_truck_and_its_queue():
     """The traffic cycle's stop node: the time SUMO held the truck there (its stopped samples; SUMO
     may hold it past the stop's until), plus the time it queued standing just before the stop

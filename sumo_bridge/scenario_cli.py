@@ -146,8 +146,6 @@ def _traffic(args, scenario, trace=False):
     ``trace``; :func:`_evaluate` reuses them). The SUMO options the command
     line overrides are listed on stderr.
     """
-    import shlex
-
     mode = getattr(args, "traffic", "none") or "none"
     if mode == "none":
         return scenario, None, {}
@@ -157,10 +155,7 @@ def _traffic(args, scenario, trace=False):
 
     if not any(c.error is None for c in scenario.trucks):
         return scenario, None, {}
-    try:
-        extra = shlex.split(getattr(args, "sumo_args", None) or "")
-    except ValueError as exc:
-        raise InputError(f"--sumo-args: {exc}") from None
+    extra = _sumo_args(args)
     info: dict = {}
     runs = run_traffic(scenario=scenario, mode=mode, seed=getattr(args, "seed", None), extra_args=extra,
                        sumo_log=getattr(args, "sumo_log", None), info=info,
@@ -184,6 +179,27 @@ def _traffic(args, scenario, trace=False):
     comparison = compare_to_none({k: r for k, r in runs.items() if r.status != "error"}, trace=trace)
     missions = {k: r.mission_traffic for k, r in runs.items() if r.mission_traffic is not None}
     return replace(scenario, trucks=tuple(trucks)), comparison, missions
+
+
+def _sumo_args(args) -> list[str]:
+    import shlex
+
+    try:
+        return shlex.split(getattr(args, "sumo_args", None) or "")
+    except ValueError as exc:
+        raise InputError(f"--sumo-args: {exc}") from None
+
+
+def _sumo_args_window(args) -> dict:
+    """``begin_s``/``end_s`` of a traffic run's ``--sumo-args "--end T"``: the window of the
+    trucks evaluated, as a configuration's ``<end>`` (the SUMO run stops there too,
+    :func:`sumo_bridge.traffic_run.run_traffic`); before, the static window kept every truck and
+    the run went on past T (libsumo ignores --end)."""
+    if (getattr(args, "traffic", "none") or "none") == "none":
+        return {}
+    from sumo_bridge.sumocfg import command_line_window
+
+    return command_line_window(_sumo_args(args))
 
 
 def _evaluate(scenario, soc_initial, trace, missions) -> list[TruckEvaluation]:
@@ -306,7 +322,7 @@ def run_scenario_evaluate(args) -> int:
         configuration_file=args.configuration_file, net_file=args.net_file,
         route_files=_split(args.route_files), additional_files=_split(args.additional_files),
         vehicle=args.vehicle, step_m=args.step, vehicle_map=getattr(args, "vehicle_map", None),
-        vclasses=tuple(_split(getattr(args, "vclass", None))) or TRUCK_VCLASSES)
+        vclasses=tuple(_split(getattr(args, "vclass", None))) or TRUCK_VCLASSES, **_sumo_args_window(args))
     flush_warnings()
     bad = _bad_input(scenario)
     if bad is not None:

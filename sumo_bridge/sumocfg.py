@@ -9,6 +9,7 @@ merges them with the files given on the command line.
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,7 +17,8 @@ from pathlib import Path
 from sumo_bridge.network import read_xml
 from vehicle_model.errors import InputError
 
-__all__ = ["SumoOptions", "is_configuration", "parse_sumocfg", "scenario_files"]
+__all__ = ["SumoOptions", "command_line_window", "is_configuration", "parse_sumocfg", "scenario_files",
+           "sumo_time_s"]
 
 _SPLIT = re.compile(r"[,\s]+")
 
@@ -63,6 +65,56 @@ def _option_float(root, tag, p):
         except (TypeError, ValueError):
             raise InputError(f"{p}: <{tag}> value {el.get('value')!r} is not a number") from None
     return None
+
+
+def sumo_time_s(text) -> float:
+    """A SUMO time value in seconds: ``1800``, ``1800.5`` or ``[[D:]H:]M:S`` (``0:30:00``).
+
+    Raises ValueError when it is neither."""
+    parts = str(text).strip().split(":")
+    if not 1 <= len(parts) <= 4 or any(not p.strip() for p in parts):
+        raise ValueError(text)
+    seconds = 0.0
+    for p, unit in zip(reversed(parts), (1.0, 60.0, 3600.0, 86400.0), strict=False):
+        seconds += float(p) * unit
+    if not math.isfinite(seconds):
+        raise ValueError(text)
+    return seconds
+
+
+_WINDOW_OPTIONS = {"--begin": "begin_s", "-b": "begin_s", "--end": "end_s", "-e": "end_s"}
+
+
+def command_line_window(args, where: str = "--sumo-args") -> dict:
+    """``{"begin_s": ..., "end_s": ...}`` of SUMO options on a command line (``--end 1800``,
+    ``-e 1800``, ``--end=0:30:00``; the last one wins), only the ones given.
+
+    libsumo ignores ``--end`` (the caller steps the simulation), so the traffic run has to stop
+    there itself, and the static window of the evaluated trucks is the same.
+
+    Raises
+    ------
+    InputError
+        A value that is not a SUMO time, or an option without a value.
+    """
+    args = [str(a) for a in args]
+    out: dict = {}
+    i = 0
+    while i < len(args):
+        opt, eq, value = args[i].partition("=")
+        key = _WINDOW_OPTIONS.get(opt)
+        if key is not None:
+            if not eq:
+                if i + 1 >= len(args):
+                    raise InputError(f"{where}: {opt} needs a value (a time in seconds)")
+                i += 1
+                value = args[i]
+            try:
+                out[key] = sumo_time_s(value)
+            except ValueError:
+                raise InputError(f"{where}: {opt} {value!r} is not a time (seconds, or H:M:S)") from None
+        i += 1
+    return out
 
 
 #: root elements of the other SUMO files (a network, routes, additionals, ...) given as a

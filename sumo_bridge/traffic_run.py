@@ -38,6 +38,7 @@ from pathlib import Path
 
 from sumo_bridge.demand_filter import filter_demand
 from sumo_bridge.network import load_network, route_polyline
+from sumo_bridge.sumocfg import command_line_window
 from vehicle_model.errors import InputError
 
 __all__ = ["MODES", "DRIVERS", "STALL_RELEASE_S", "run_traffic", "sumo_arguments"]
@@ -208,7 +209,8 @@ def run_traffic(config=None, truck_ids=None, *, mode: str = "replay", seed: int 
     step_m : float
         Grid step of the cycles [m] (when the scenario is loaded here).
     extra_args : sequence of str
-        More SUMO options (after all others: they win).
+        More SUMO options (after all others: they win). An ``--end``/``-e`` among them also
+        ends the run there (libsumo itself ignores ``--end``: the loop steps it).
     hold_charging : bool
         Coupled mode: hold a charger stop for the charging time of Eq. (26).
     step_callback : callable, optional
@@ -279,6 +281,8 @@ def run_traffic(config=None, truck_ids=None, *, mode: str = "replay", seed: int 
         maps[c.id] = _RouteMap(route_polyline(net, list(c.edges), vclass=c.vclass), c.start_m,
                                base.length_m)
         maps[c.id].rebuild = _rebuilder(net, c)
+    # libsumo ignores SUMO's --end (we step it): an --end among extra_args ends our loop
+    window = command_line_window(extra_args, "traffic: extra_args")
     ls = _libsumo()
     _close_quietly(ls)
     fd, log = tempfile.mkstemp(prefix="sumo-traffic-", suffix=".log")
@@ -313,7 +317,7 @@ def run_traffic(config=None, truck_ids=None, *, mode: str = "replay", seed: int 
                 from sumo_bridge.traffic_loop import run_loop
 
                 dt = ls.simulation.getDeltaT()
-                end = end_s if end_s is not None else scn.options.end_s
+                end = window.get("end_s", end_s if end_s is not None else scn.options.end_s)
                 t0 = time.perf_counter()
                 others = run_loop(ls, {k: r for k, r in runs.items() if r.status != "error"}, maps, mode, dt,
                                   end if end is not None and end >= 0 else None, hold_charging, step_callback,

@@ -137,6 +137,32 @@ def test_not_departed_and_teleported_are_reported(climb):
     assert runs["late"].status == "not_departed"
 
 
+def test_an_end_in_the_sumo_options_ends_the_run_and_the_window(climb, capsys):
+    """``--sumo-args "--end T"`` (or ``extra_args``) stops the run at T as a configuration's
+    <end> does, and the trucks departing after T are outside the window (a note, not errors).
+    libsumo ignores --end: before, the run went on until every truck was done (an outside trial
+    on DLR-TS port_brunswick with --end 1800 ran to t = 10,352 s, 2.5 min instead of ~1)."""
+    from tests.test_scenarios import run as cli
+
+    rou = _routes(climb.parent,
+                  '<vehicle id="early" type="truck40" depart="0" departSpeed="0"><route edges="flat climb top"/>'
+                  '</vehicle><vehicle id="late" type="truck40" depart="500" departSpeed="0">'
+                  '<route edges="flat climb top"/></vehicle>', name="end.rou.xml")
+    seen = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        runs = run_traffic(net_file=climb, route_files=[rou], mode="replay", extra_args=["--end", "0:01:40"],
+                           step_callback=lambda _ls, t: seen.append(t))
+    assert max(seen) == pytest.approx(100.0)
+    assert runs["early"].status == "not_arrived" and runs["late"].status == "not_departed"
+    code, out, err = cli(capsys, "-n", climb, "-r", rou, "--traffic", "replay", "--sumo-args=--end 400")
+    assert code == 0, err
+    assert "1 truck(s) departing outside the begin/end window [0, 400) s: not evaluated" in err
+    assert "late" not in out and "early" in out and "error" not in err
+    code, _out, err = cli(capsys, "-n", climb, "-r", rou, "--traffic", "replay", "--sumo-args=-e soon")
+    assert code == 2 and err.strip() == "truck-energy: error: --sumo-args: -e 'soon' is not a time (seconds, or H:M:S)"
+
+
 def test_sumo_errors_are_input_errors_and_do_not_poison(climb, tmp_path):
     bad = tmp_path / "bad.rou.xml"
     bad.write_text(f'<routes>{TRUCK_VTYPE}<vehicle id="x" type="truck40" depart="0">'

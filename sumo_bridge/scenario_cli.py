@@ -234,24 +234,27 @@ def grouped(items, *, numbers: bool = False, shown: int = 3) -> list[str]:
     Two messages are of one kind when they are identical once the truck's
     own id is taken out (a stop id ``'<truck>.stop0'`` included) and, with
     ``numbers``, every number. A kind of one truck is ``"<truck>: <message>"``;
-    of several ``"<n> trucks (<id>, <id>, <id>, ...): <the first's message>"``.
+    of several ``"<n> trucks (<id>, <id>, <id>, ...): <the first's message>"``, and when
+    their numbers differ ``"... <the first's message> (<first id>'s figures)"``: the line
+    does not claim the first's figures for all (an outside trial read "61 trucks ...: SUMO
+    drove another route ... (42 edges)", 42 being the first truck's count).
     """
     import re
 
     groups: dict = {}
     for vid, msg in items:
-        key = re.sub(rf"(?<![\w.]){re.escape(vid)}(?!\w)", "<truck>", msg) if vid else msg
-        if numbers:
-            key = re.sub(r"\d+(\.\d+)?", "#", key)
-        groups.setdefault(key, []).append((vid, msg))
+        bare = re.sub(rf"(?<![\w.]){re.escape(vid)}(?!\w)", "<truck>", msg) if vid else msg
+        key = re.sub(r"\d+(\.\d+)?", "#", bare) if numbers else bare
+        groups.setdefault(key, []).append((vid, msg, bare))
     lines = []
     for members in groups.values():
-        ids = [vid for vid, _m in members]
+        ids = [vid for vid, _m, _b in members]
         if len(ids) == 1:
             lines.append(f"{ids[0]}: {members[0][1]}")
         else:
             names = ", ".join(ids[:shown]) + (", ..." if len(ids) > shown else "")
-            lines.append(f"{len(ids)} trucks ({names}): {members[0][1]}")
+            whose = f" ({ids[0]}'s figures)" if len({b for _v, _m, b in members}) > 1 else ""
+            lines.append(f"{len(ids)} trucks ({names}): {members[0][1]}{whose}")
     return lines
 
 
@@ -277,8 +280,11 @@ def _notes(scenario) -> list[str]:
 
 
 def _error_lines(evaluations) -> list[str]:
-    """One line per kind of failure (:func:`grouped`), messages on one line each."""
-    return grouped([(ev.id, " ".join(str(ev.error).split())) for ev in evaluations if not ev.ok])
+    """One line per kind of failure (:func:`grouped`, numbers aside: 73 trucks still on the road
+    at a run's end are one line, not 73; each truck's own figures are in the table, the CSV and
+    the JSON), messages on one line each."""
+    return grouped([(ev.id, " ".join(str(ev.error).split())) for ev in evaluations if not ev.ok],
+                   numbers=True)
 
 
 def _bad_input(scenario) -> str | None:

@@ -43,8 +43,13 @@ def test_grouped_takes_the_truck_id_out():
                               "t5: f: vType 'a': unknown preset"]
     # with numbers=True (the traffic runs' notes) the numbers are aside too
     notes = [("a", "rerouted at 120.5 m"), ("b", "rerouted at 3 m"), ("c", "left the route")]
-    assert grouped(notes, numbers=True) == ["2 trucks (a, b): rerouted at 120.5 m", "c: left the route"]
+    # the first's figures are named as the first's (an outside trial read "61 trucks (...): SUMO
+    # drove another route ... (42 edges)", 42 being the first truck's count); alike figures are not
+    assert grouped(notes, numbers=True) == ["2 trucks (a, b): rerouted at 120.5 m (a's figures)",
+                                            "c: left the route"]
     assert grouped(notes) == ["a: rerouted at 120.5 m", "b: rerouted at 3 m", "c: left the route"]
+    assert grouped([("a", "stop 'a.stop0' at 3 m"), ("b", "stop 'b.stop0' at 3 m")], numbers=True) == [
+        "2 trucks (a, b): stop 'a.stop0' at 3 m"]
 
 
 # ------------------------------------------------------------------ every truck fails alike: exit 2

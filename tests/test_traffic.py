@@ -144,10 +144,10 @@ def test_an_end_in_the_sumo_options_ends_the_run_and_the_window(climb, capsys):
     on DLR-TS port_brunswick with --end 1800 ran to t = 10,352 s, 2.5 min instead of ~1)."""
     from tests.test_scenarios import run as cli
 
-    rou = _routes(climb.parent,
-                  '<vehicle id="early" type="truck40" depart="0" departSpeed="0"><route edges="flat climb top"/>'
-                  '</vehicle><vehicle id="late" type="truck40" depart="500" departSpeed="0">'
-                  '<route edges="flat climb top"/></vehicle>', name="end.rou.xml")
+    route = '<route edges="flat climb top"/></vehicle>'
+    rou = _routes(climb.parent, f'<vehicle id="early" type="truck40" depart="0" departSpeed="0">{route}'
+                                f'<vehicle id="late" type="truck40" depart="500" departSpeed="0">{route}',
+                  name="end.rou.xml")
     seen = []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -160,7 +160,27 @@ def test_an_end_in_the_sumo_options_ends_the_run_and_the_window(climb, capsys):
     assert "1 truck(s) departing outside the begin/end window [0, 400) s: not evaluated" in err
     assert "late" not in out and "early" in out and "error" not in err
     code, _out, err = cli(capsys, "-n", climb, "-r", rou, "--traffic", "replay", "--sumo-args=-e soon")
-    assert code == 2 and err.strip() == "truck-energy: error: --sumo-args: -e 'soon' is not a time (seconds, or H:M:S)"
+    assert code == 2
+    assert err.strip() == "truck-energy: error: --sumo-args: -e 'soon' is not a time (seconds, or H:M:S)"
+
+
+def test_trucks_still_on_the_road_at_the_end_are_one_error_line(climb, capsys):
+    """Trucks that did not arrive by the run's end fail alike: one line with their count, the
+    first's figures named as its own (an outside trial on DLR-TS port_brunswick cut at 1800 s
+    printed 73 lines, one per truck, each with its own 'at X m of Y m')."""
+    from tests.test_scenarios import run as cli
+
+    body = '<vehicle id="ok" type="truck40" depart="0" departSpeed="0"><route edges="top"/></vehicle>'
+    body += "".join(f'<vehicle id="{k}" type="truck40" depart="{5 * i}" departSpeed="0">'
+                    '<route edges="flat climb top"/></vehicle>' for i, k in enumerate("abc"))
+    rou = _routes(climb.parent, body, name="late.rou.xml")
+    code, out, err = cli(capsys, "-n", climb, "-r", rou, "--traffic", "replay", "--sumo-args=--end 120")
+    assert code == 1
+    errors = [ln for ln in err.splitlines() if ln.startswith("truck-energy: error:")]
+    assert len(errors) == 1, err
+    assert errors[0].startswith("truck-energy: error: 3 trucks (a, b, c): SUMO replay run: not_arrived: ")
+    assert errors[0].endswith("(a's figures)")
+    assert "ok " in out
 
 
 def test_sumo_errors_are_input_errors_and_do_not_poison(climb, tmp_path):

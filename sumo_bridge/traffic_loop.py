@@ -73,7 +73,8 @@ class _Truck:
     the offset of its route index on the cycle's route (:func:`_reroute`); ``after``/
     ``ramp_end``/``shift`` the stop just served and the reference read after it
     (:data:`STOP_RAMP_M`); ``dist``/``vref`` the base cycle's grid and reference speed;
-    ``cap`` the last speed cap sent (replay). Coupled: the packed parameters ``p``, the
+    ``cap`` the last speed cap sent (replay); ``vtype_id`` the vehicle's own vType after the
+    model driver's parameters were set (None with SUMO's driver). Coupled: the packed parameters ``p``, the
     ``grade`` and ``mass`` profiles, the running ``soc``, the speed ``v`` and grid index
     ``k`` of the step before, the records ``amax``/``socs``/``cmd``, the ``chargers`` of
     :mod:`sumo_bridge.traffic_run_charging` with ``charge_left_s``/``charge_w``, and the
@@ -82,7 +83,7 @@ class _Truck:
 
     __slots__ = ("run", "rows", "route_id", "ri_off", "ri_last", "after", "ramp_end", "shift", "cap",
                  "dist", "vref", "p", "grade", "mass", "step", "soc", "v", "k", "amax", "socs", "cmd",
-                 "chargers", "charge_left_s", "charge_w", "stuck_s", "released")
+                 "chargers", "charge_left_s", "charge_w", "stuck_s", "released", "vtype_id")
 
     def __init__(self, run, rows, coupled):
         c = run.base_cycle
@@ -92,6 +93,7 @@ class _Truck:
         self.ramp_end = self.after + STOP_RAMP_M
         self.dist, self.vref, self.step = c.distance_m, c.speed_ref_mps, c.step_m
         self.p = None
+        self.vtype_id = None                # the vehicle's vType once the model driver's are set
         if coupled:
             from vehicle_model import kernel as K
             from vehicle_model.simulate import pack_parameters
@@ -143,8 +145,8 @@ def run_loop(ls, runs, maps, mode, dt, end_s, hold_charging, step_callback=None,
 
     V = ls
     sub_vars = [V.VAR_SPEED, V.VAR_LANE_ID, V.VAR_LANEPOSITION, V.VAR_ROUTE_INDEX, V.VAR_DISTANCE,
-                V.VAR_STOPSTATE, V.VAR_ROUTE_ID]
-    k_speed, k_lane, k_pos, k_ri, k_dist, k_stop, k_route = sub_vars
+                V.VAR_STOPSTATE, V.VAR_ROUTE_ID, V.VAR_TYPE]
+    k_speed, k_lane, k_pos, k_ri, k_dist, k_stop, k_route, k_type = sub_vars
     tracked = set(runs)
     active, done = {}, set()             # active: vehicle id -> _Truck
     trucks = {}
@@ -194,10 +196,13 @@ def run_loop(ls, runs, maps, mode, dt, end_s, hold_charging, step_callback=None,
                                  "numbers); not evaluated in this run")
                     done.add(vid)
                     continue
-                _depart(ls, vid, run, maps, sub_vars, t)
-                active[vid] = trucks[vid] = _Truck(run, [], coupled)
-                if run.driver == "model":
+                own = None
+                if run.driver == "model":                 # before the subscription: it shows the type
                     _drive_like_model(ls, vid, run, mode)
+                    own = get_type(vid)
+                _depart(ls, vid, run, maps, sub_vars, t)
+                active[vid] = trucks[vid] = tk = _Truck(run, [], coupled)
+                tk.vtype_id = own
         if not active:
             continue
         arrived = sim.getArrivedIDList()
@@ -227,6 +232,8 @@ def run_loop(ls, runs, maps, mode, dt, end_s, hold_charging, step_callback=None,
                 if tk.route_id is not None:           # SUMO rerouted the truck en route
                     _reroute(ls, vid, tk, maps, int(r[k_ri]), d, t, coupled)
                 tk.route_id = r[k_route]
+            if tk.vtype_id is not None and r[k_type] != tk.vtype_id:
+                _vtype_changed(ls, vid, tk, mode)
             ri = r[k_ri] + tk.ri_off
             tk.ri_last = ri
             v = r[k_speed]
@@ -313,6 +320,20 @@ def _reroute(ls, vid, tk, maps, ri_new, d, t, coupled):
 
         tk.grade, tk.mass = c.grade, tk.p[K.P_MASS0] + c.mass_delta_profile_kg()
         tk.k = max(int(np.searchsorted(c.distance_m, d, side="right")) - 1, 0)
+
+
+def _vtype_changed(ls, vid, tk, mode):
+    """SUMO gave the truck another vType en route (a type-changing ``<calibrator>``, e.g. the
+    DLR-TS Bad Hersfeld scenario's ``steep_truck`` on its climbs; TraCI): the vehicle lost the
+    model driver's parameters and speed cap (an outside trial: accel 1.1, decel 4.0, sigma 0.5
+    of the new vType for the rest of the trip). They are set again, once per change."""
+    _drive_like_model(ls, vid, tk.run, mode)
+    tk.vtype_id = ls.vehicle.getTypeID(vid)
+    tk.cap = -1.0                              # replay: the cap goes to the new vType too
+    note = ("SUMO changed its vType en route (a calibrator or TraCI); the model driver's "
+            "parameters were set again")
+    if note not in tk.run.notes:
+        tk.run.notes.append(note)
 
 
 def _drive_like_model(ls, vid, run, mode):

@@ -183,6 +183,42 @@ def test_trucks_still_on_the_road_at_the_end_are_one_error_line(climb, capsys):
     assert "ok " in out
 
 
+@pytest.mark.parametrize("mode", ["replay", "coupled"])
+def test_the_model_driver_keeps_driving_after_a_calibrator_changes_the_vtype(climb, mode):
+    """A type-changing calibrator (DLR-TS Bad Hersfeld: trailers become ``steep_truck`` on the
+    climbs and back) gives the truck another vType en route; the model driver's accel, decel and
+    sigma are set again (before, the rest of the trip was driven with the new vType's: accel
+    2.0, decel 4.5, sigma 0.9 here), once per change, with one note."""
+    rou = _routes(climb.parent, '<vehicle id="truck" type="truck40" depart="0" departSpeed="0">'
+                                '<route edges="flat climb top"/></vehicle>', name="cal.rou.xml")
+    add = climb.parent / "cal.add.xml"       # (SUMO reads the additionals first: the vType here)
+    add.write_text('<additional><vType id="steep" vClass="truck" accel="2.0" decel="4.5" sigma="0.9" '
+                   'length="16.5" maxSpeed="25"/><calibrator id="c" edge="climb" pos="0" vTypes="truck40">'
+                   '<flow begin="0" end="9999" type="steep"/></calibrator></additional>')
+    seen = {}
+
+    def look(ls, t):
+        if "truck" in ls.vehicle.getIDList() and ls.vehicle.getRoadID("truck") in ("climb", "top"):
+            seen[t] = (ls.vehicle.getTypeID("truck"), ls.vehicle.getAccel("truck"),
+                       ls.vehicle.getDecel("truck"), ls.vehicle.getImperfection("truck"))
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        runs = run_traffic(net_file=climb, route_files=[rou], additional_files=[add], mode=mode,
+                           step_callback=look)
+    run = runs["truck"]
+    assert run.ok, run.error
+    later = [v for t, v in sorted(seen.items())][2:]           # the change and the step after it
+    assert later and {v[0] for v in later} == {"steep@truck"}   # SUMO did change the vType
+    assert {v[1:] for v in later} == {(0.5, run.decel_mps2, 0.0)}
+    assert run.notes == ["SUMO changed its vType en route (a calibrator or TraCI); the model driver's "
+                         "parameters were set again"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        plain = run_traffic(net_file=climb, route_files=[rou], mode=mode)["truck"]
+    assert plain.ok and plain.notes == []                  # no change, no note
+
+
 def test_sumo_errors_are_input_errors_and_do_not_poison(climb, tmp_path):
     bad = tmp_path / "bad.rou.xml"
     bad.write_text(f'<routes>{TRUCK_VTYPE}<vehicle id="x" type="truck40" depart="0">'

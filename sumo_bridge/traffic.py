@@ -45,6 +45,7 @@ loaded simulation before it starts and always closes its own in ``finally``.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field, replace
 
@@ -132,6 +133,10 @@ class TruckRun:
         The vType the scenario's reading resolved for the truck (a distribution's
         drawn member); a truck SUMO inserts with another type is not tracked
         (status ``other_vtype``).
+    ballistic : bool
+        SUMO moved the vehicles with ``--step-method.ballistic`` (a sample's speed is
+        the speed at its time); else Euler's update, SUMO's default (the speed over the
+        step that ends at the sample), see :func:`traffic_cycle`.
     until_s, depart_nominal_s : dict, float or None
         The stops' ``until`` (node id -> absolute time [s]) and the truck's
         ``depart`` [s] from the scenario: the ``none`` mission dwells until then, as
@@ -173,6 +178,7 @@ class TruckRun:
     vtype: str | None = None
     until_s: dict = field(default_factory=dict)
     depart_nominal_s: float | None = None
+    ballistic: bool = False
 
     @property
     def ok(self) -> bool:
@@ -280,13 +286,13 @@ def _find_waits(run, dt):
             k = int(np.argmin(np.where(near, np.abs(node_m - d), np.inf)))
             edge = str(run.edge_id[i])
             waits.append({"id": f"queue@{edge}", "edge": edge, "distance_m": d, "time_s": float(run.time_s[i]),
-                          "duration_s": dur, "stop_m": float(node_m[k])})
+                          "duration_s": dur, "stop_m": float(node_m[k]), "index": i})
         elif waits and "stop_m" not in waits[-1] and d - waits[-1]["distance_m"] <= WAIT_MERGE_STEPS * step:
             waits[-1]["duration_s"] += dur              # creeping in a queue: one node
         else:
             edge = str(run.edge_id[i])
             waits.append({"id": f"wait@{edge}", "edge": edge, "distance_m": d,
-                          "time_s": float(run.time_s[i]), "duration_s": dur})
+                          "time_s": float(run.time_s[i]), "duration_s": dur, "index": i})
         i = j + 1
     return waits
 
@@ -309,13 +315,26 @@ def traffic_cycle(base_cycle: OperatingCycle, run) -> OperatingCycle:
         ``speed_ref_mps(s)`` = the trajectory's speed interpolated at each grid
         distance over the moving samples (distance strictly increasing), each
         sample's speed placed in the middle of the step that ends there (SUMO's
-        Euler update moves a step at the speed of its end); every
-        standstill in traffic becomes ``Node(id="wait@<edge>",
-        service_time_s=<wait s>)`` (the cycle allows v_ref = 0 only at nodes);
-        no anticipation (the replayed speed already anticipates) except that it
+        Euler update moves a step at the speed of its end; with
+        ``--step-method.ballistic``, ``run.ballistic``, at the sample itself) and
+        ``v^2`` interpolated linearly in distance (the kernel's segments have a
+        constant acceleration, so a grid point between two samples does not change
+        the time between them); every standstill in traffic becomes
+        ``Node(id="wait@<edge>", service_time_s=<wait s>)`` at the standstill's
+        position, a grid point (the cycle allows v_ref = 0 only at nodes); no
+        anticipation (the replayed speed already anticipates) except that it
         slows no faster than :data:`REPLAY_DECEL_MAX_MPS2` (SUMO's last step
         into a standstill covers no distance); the end speed is the truck's own;
         elevation, curvature and edges are the static cycle's.
+
+        Time at a standstill: the kernel's speed is continuous, SUMO's Euler
+        speed jumps at a step's start. Reaching the standstill from the last
+        moving step's middle and leaving it to the first moving step's middle
+        takes the kernel one step each (half a step's distance at half the
+        step's speed), where SUMO took half a step each: the node's service time
+        is SUMO's standing time less one step (:func:`_standstill_excess_s`), so
+        that the trip time is SUMO's (before, ~1.5 s too long per standstill:
+        an outside trial on DLR-TS port_cologne, +6.5 s per truck on average).
     """
     d = np.asarray(run.distance_m, dtype=np.float64)
     v = np.asarray(run.speed_mps, dtype=np.float64)
@@ -325,19 +344,27 @@ def traffic_cycle(base_cycle: OperatingCycle, run) -> OperatingCycle:
     # speed over the step that ends there, so it belongs to the step's middle; the kernel then
     # takes SUMO's time for the step (dt = ds / v)
     inc = np.diff(d) > 1e-6
-    xs = np.concatenate([[d[0]], 0.5 * (d[:-1] + d[1:])[inc], [d[-1]]])
+    ballistic = bool(getattr(run, "ballistic", False))
+    mid = d[1:] if ballistic else 0.5 * (d[:-1] + d[1:])
+    xs = np.concatenate([[d[0]], mid[inc], [d[-1]]])
     vs = np.concatenate([[v[0]], v[1:][inc], [v[-1]]])
     t = np.asarray(run.time_s, dtype=np.float64)
     dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0
-    grid, seg = _slow_grid(base_cycle.distance_m, xs, vs, base_cycle.step_m / max(dt, 1e-3))
-    v_ref = np.interp(grid, xs, vs)
+    excess = functools.partial(_standstill_excess_s, d, v, dt, ballistic)
+    waits = [Node(distance_m=min(w["distance_m"], base_cycle.length_m),
+                  service_time_s=max(w["duration_s"] - excess(w.get("index")), 0.0), id=w["id"])
+             for w in run.waits if "stop_m" not in w]
+    nodes = _stops_where_served(base_cycle.nodes, d, getattr(run, "stopped", None), t, dt,
+                                [w for w in run.waits if "stop_m" in w], excess) + tuple(waits)
+    # the standstills are grid points and knots at rest (v_ref = 0 there)
+    stand_m = np.array([n.distance_m for n in nodes if n.distance_m > xs[0] and n.distance_m < xs[-1]])
+    if stand_m.size:
+        xs, vs = _with_rests(xs, vs, stand_m)
+    grid, seg = _slow_grid(base_cycle.distance_m, xs, vs, base_cycle.step_m / max(dt, 1e-3), stand_m)
+    v_ref = np.sqrt(np.interp(grid, xs, vs * vs))
     v_ref[0] = 0.0 if base_cycle.speed_ref_mps[0] <= 0 else v_ref[0]
     # the truck's own end speed (it may arrive slower than the static cycle's end target)
     v_ref[-1] = min(float(base_cycle.speed_ref_mps[-1]), float(vs[-1]))
-    waits = [Node(distance_m=min(w["distance_m"], base_cycle.length_m), service_time_s=w["duration_s"],
-                  id=w["id"]) for w in run.waits if "stop_m" not in w]
-    nodes = _stops_where_served(base_cycle.nodes, d, getattr(run, "stopped", None), t, dt,
-                                [w for w in run.waits if "stop_m" in w]) + tuple(waits)
     # SUMO's Euler update stops a truck within one step at no distance: a reference that
     # slows faster than REPLAY_DECEL_MAX_MPS2 brakes earlier (no faster than a truck's brakes
     # hold, Eq. 5), so the kernel follows it and ends each standstill at rest
@@ -358,9 +385,41 @@ def traffic_cycle(base_cycle: OperatingCycle, run) -> OperatingCycle:
 SLOW_GRID_MIN_M = 0.02
 
 
-def _slow_grid(grid, xs, vs, below_mps):
+def _standstill_excess_s(d, v, dt, ballistic, i) -> float:
+    """The time the kernel takes at a standstill beyond SUMO's [s] (:func:`traffic_cycle`).
+
+    ``i`` is the index of the standstill's first sample (None: unknown, taken as Euler's).
+    SUMO's Euler update: one step ``dt``, whatever the speeds (half a step's distance at
+    half the step's speed on either side, where SUMO took half a step each). Ballistic:
+    the kernel's approach from the last moving sample is the time SUMO's truck moved within
+    the step in which it stopped (``2 ds / v``, at most ``dt``); it leaves exactly as SUMO.
+    """
+    if not ballistic:
+        return dt
+    if i is None or i < 1 or v[i - 1] <= 0.0:
+        return 0.0
+    return min(2.0 * max(float(d[i] - d[i - 1]), 0.0) / float(v[i - 1]), dt)
+
+
+def _with_rests(xs, vs, stand_m):
+    """The knots ``xs, vs`` with a knot at rest (v = 0) at each standstill ``stand_m`` and none
+    closer to it than :data:`SLOW_GRID_MIN_M` (a creeping sample at the standstill)."""
+    stand_m = np.unique(stand_m)
+    k = np.searchsorted(stand_m, xs)
+    left = stand_m[np.clip(k - 1, 0, stand_m.size - 1)]
+    right = stand_m[np.clip(k, 0, stand_m.size - 1)]
+    near = np.minimum(np.abs(xs - left), np.abs(xs - right)) < SLOW_GRID_MIN_M
+    near[0] = near[-1] = False
+    x = np.concatenate([xs[~near], stand_m])
+    vv = np.concatenate([vs[~near], np.zeros(stand_m.size)])
+    order = np.argsort(x, kind="stable")
+    return x[order], vv[order]
+
+
+def _slow_grid(grid, xs, vs, below_mps, fixed=()):
     """The static cycle's grid with a point at every sample slower than ``below_mps`` (at
-    least :data:`SLOW_GRID_MIN_M` from the others), and for each point the index of the
+    least :data:`SLOW_GRID_MIN_M` from the others) and at each of ``fixed`` (the standstills:
+    they win over a slow sample closer than that), and for each point the index of the
     static grid's segment (or point) it lies in.
 
     :func:`traffic_cycle` passes the speed at which SUMO's samples are one grid step apart
@@ -374,6 +433,9 @@ def _slow_grid(grid, xs, vs, below_mps):
     """
     slow = (vs >= STANDSTILL_MPS) & (vs < below_mps)
     pts = xs[slow]
+    fixed = np.asarray(fixed, dtype=np.float64)
+    if fixed.size:
+        pts = np.concatenate([fixed, pts])     # (no slow knot is that close to one: _with_rests)
     pts = pts[(pts > grid[0] + SLOW_GRID_MIN_M) & (pts < grid[-1] - SLOW_GRID_MIN_M)]
     if pts.size:
         k = np.searchsorted(grid, pts)
@@ -400,7 +462,7 @@ def _slow_grid(grid, xs, vs, below_mps):
 STOP_SNAP_M = 200.0
 
 
-def _stops_where_served(nodes, dist_m, stopped, time_s=None, dt=1.0, queues=()) -> tuple:
+def _stops_where_served(nodes, dist_m, stopped, time_s=None, dt=1.0, queues=(), excess=None) -> tuple:
     """The static cycle's nodes, each where and as long as SUMO's truck stood for it.
 
     SUMO parks a truck anywhere in a stop's range: behind another vehicle in the
@@ -419,7 +481,9 @@ def _stops_where_served(nodes, dist_m, stopped, time_s=None, dt=1.0, queues=()) 
     one), so the mission dwells ``max(loading, SUMO's stop, charging)`` (Eq. 27).
     The time the truck queued for a stop (``queues``: :func:`_find_waits`'
     standstills near a node, not yet at it) is added to that stop's service
-    time: it stood there either way (a charger's time may overlap it).
+    time: it stood there either way (a charger's time may overlap it). ``excess(i)``: the time
+    the kernel takes at a standstill beyond SUMO's, for the stopped run starting at sample
+    ``i`` (:func:`_standstill_excess_s`), taken off the matched node's service time.
     """
     nodes = tuple(nodes)
     if not nodes:
@@ -445,7 +509,8 @@ def _stops_where_served(nodes, dist_m, stopped, time_s=None, dt=1.0, queues=()) 
                 moved.add(j)
                 where[j] = min(x, node_m[j])
                 if timed:
-                    service[j] = float(time_s[i1] - time_s[i0] + dt) + queued[j]
+                    held = float(time_s[i1] - time_s[i0] + dt) + queued[j]
+                    service[j] = max(held - (excess(int(i0)) if excess is not None else 0.0), 0.0)
     out = [replace(n, distance_m=float(x), service_time_s=float(ts))
            for n, x, ts in zip(nodes, where, service, strict=True)]
     return tuple(sorted(out, key=lambda n: n.distance_m))

@@ -66,6 +66,14 @@ def _close_quietly(ls):
         pass
 
 
+def _option(ls, name):
+    """A SUMO option's value as SUMO reports it (a string), None where it cannot."""
+    try:
+        return str(ls.simulation.getOption(name)).strip().lower()
+    except Exception:  # noqa: BLE001 - an older libsumo without getOption
+        return None
+
+
 def _sumo_message(log_path, fallback):
     try:
         lines = Path(log_path).read_text(encoding="utf-8", errors="replace").splitlines()
@@ -317,6 +325,9 @@ def run_traffic(config=None, truck_ids=None, *, mode: str = "replay", seed: int 
                 from sumo_bridge.traffic_loop import run_loop
 
                 dt = ls.simulation.getDeltaT()
+                ballistic = _option(ls, "step-method.ballistic") == "true"
+                for run in runs.values():
+                    run.ballistic = ballistic
                 end = window.get("end_s", end_s if end_s is not None else scn.options.end_s)
                 t0 = time.perf_counter()
                 others = run_loop(ls, {k: r for k, r in runs.items() if r.status != "error"}, maps, mode, dt,

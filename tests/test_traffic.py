@@ -246,7 +246,11 @@ def test_traffic_lights_become_wait_nodes(urban_replay):
     run = urban_replay["diesel_40t"]
     assert run.ok, run.error
     waits = [n for n in run.cycle.nodes if n.id.startswith("wait@")]
-    assert len(waits) >= 3 and all(n.service_time_s > 0 for n in waits)
+    assert len(waits) >= 3
+    # a wait node's service time is SUMO's standing time less the step the kernel spends
+    # reaching and leaving the standstill beyond SUMO's Euler steps (traffic_cycle)
+    stood = sorted(w["duration_s"] for w in run.waits if "stop_m" not in w)
+    assert sorted(n.service_time_s + 1.0 for n in waits) == pytest.approx(stood)
     assert len(run.cycle.nodes) == len(waits) + len(run.base_cycle.nodes)
     # standstills are nodes only: v_ref is zero at isolated points
     z = run.cycle.speed_ref_mps <= 0
@@ -453,7 +457,50 @@ def test_a_stop_holds_for_as_long_as_sumo_held_the_truck_and_its_queue():
     assert [(w["id"], w["duration_s"]) for w in run.waits] == [("queue@e", 40.0)]
     node = {n_.id: n_ for n_ in traffic_cycle(base, run).nodes}["pier"]
     assert node.distance_m == pytest.approx(299.0, abs=1.0)
-    assert node.service_time_s == pytest.approx(150.0 + 40.0)
+    # less the one step the kernel spends beyond SUMO's Euler steps reaching and leaving it
+    assert node.service_time_s == pytest.approx(150.0 + 40.0 - 1.0)
+
+
+def _stop_and_go(stops, ballistic):
+    """A SUMO trajectory at 1 s steps on a 3 km road at 8 m/s with ``stops`` standstills of 10 s
+    (0.5 m/s^2 down and up), moved as SUMO's Euler or ballistic update moves it."""
+    down = np.arange(7.75, 0.0, -0.5) if ballistic else np.arange(7.5, 0.4, -0.5)
+    seg = np.r_[[8.0] * 10, down, [0.0] * 10, np.arange(0.5, 8.01, 0.5)]
+    v = np.r_[0.0, np.arange(0.5, 8.01, 0.5), np.tile(seg, stops), [8.0] * 400]
+    if ballistic:
+        # x += (v0 + v1) / 2 dt; a truck stopping within a step moves v0^2 / (2 b) in it
+        ds = np.where(v[1:] > 0, 0.5 * (v[:-1] + v[1:]), v[:-1] ** 2 / (2 * 0.5))
+        d = np.r_[0.0, np.cumsum(ds)]
+    else:
+        d = np.cumsum(v)                                        # x += v1 dt
+    n = int(np.searchsorted(d, 3000.0)) + 1
+    return d[:n], v[:n], n
+
+
+@pytest.mark.parametrize("ballistic", [False, True], ids=["euler", "ballistic"])
+def test_standstills_in_traffic_take_sumos_time(ballistic):
+    """Each standstill's node dwells so that the trip time is SUMO's, for SUMO's Euler update (the
+    kernel's continuous speed takes one step more than SUMO's jumps reaching and leaving it) and for
+    --step-method.ballistic. Before: +1.5 s per standstill (Euler; an outside trial on DLR-TS
+    port_cologne: +6.5 s per truck on average, up to +36.5 s)."""
+    from sumo_bridge.traffic import TruckRun, _find_waits, traffic_cycle
+    from tests.helpers import constant_cycle
+    from vehicle_model.mission import simulate_mission
+
+    base = constant_cycle(speed_mps=8.0, length_m=3000.0)
+    veh = load_preset("conventional-40t-vecto")
+    for stops in (0, 5, 12):
+        d, v, n = _stop_and_go(stops, ballistic)
+        sumo_s = n - 2 + (base.length_m - d[-2]) / (d[-1] - d[-2])    # reaching 3 km (at 8 m/s)
+        d = np.minimum(d, base.length_m)
+        run = TruckRun("t", "replay", time_s=np.arange(n, dtype=float), distance_m=d, speed_mps=v,
+                       edge_id=np.full(n, "e", dtype=object), stopped=np.zeros(n, dtype=bool),
+                       base_cycle=base, depart_s=0.0, arrival_s=float(n - 1), ballistic=ballistic)
+        run.waits = _find_waits(run, 1.0)
+        assert len(run.waits) == stops and run.wait_time_s == pytest.approx(10.0 * stops)
+        trip = simulate_mission(veh, traffic_cycle(base, run), trace=False).summary["trip_time_s"]
+        # (the start from rest: half a step more with Euler, as at a standstill, and no node there)
+        assert trip == pytest.approx(sumo_s + (0.0 if ballistic else 0.5), abs=0.01), (stops, trip, sumo_s)
 
 
 def test_a_stop_with_until_dwells_until_then_in_the_comparison_too(climb):
@@ -479,4 +526,7 @@ def test_a_stop_with_until_dwells_until_then_in_the_comparison_too(climb):
     left = float(run.time_s[np.flatnonzero(run.stopped)[-1]])
     assert left == pytest.approx(900.0, abs=1.0)                # SUMO held it until then
     (stop,) = [n for n in run.mission_traffic.to_dict()["nodes"] if not n["id"].startswith(("wait", "queue"))]
-    assert stop["dwell_time_s"] == pytest.approx(held, abs=1e-9)
+    # the dwell: SUMO's less the step the kernel spends beyond SUMO's reaching and leaving the
+    # stop (traffic_cycle), so that the trip time is SUMO's
+    assert stop["dwell_time_s"] == pytest.approx(held - 1.0, abs=1e-9)
+

@@ -1,7 +1,7 @@
 """Compile the batch kernels once, in the batch process, before any worker starts.
 
 The kernels are numba functions cached on disk (``cache=True``). On a cold
-cache every worker process would compile them itself (about a minute each,
+cache every worker process would compile them itself (one to two minutes each,
 all at once); compiled here first, the workers load the cache. The kernels
 run on a tiny cycle for each powertrain kind the plan needs, through the same
 public functions the workers call (so the same signatures are compiled).

@@ -55,7 +55,8 @@ from vehicle_model.cycle import Node, OperatingCycle
 from vehicle_model.errors import InputError
 
 __all__ = ["TruckRun", "run_traffic", "traffic_cycle", "evaluate_run", "compare_to_none", "MODES",
-           "DRIVERS", "energy_causes", "forced_friction_j", "FORCED_DECEL_TOL_MPS2"]
+           "DRIVERS", "energy_causes", "forced_friction_j", "forced_friction_parts_j",
+           "FORCED_DECEL_TOL_MPS2"]
 
 #: a truck slower than this is standing [m/s]
 STANDSTILL_MPS = 0.1
@@ -125,6 +126,11 @@ class TruckRun:
         Friction-brake energy of the steps braked harder than the driver's
         comfortable rate (forced by SUMO's safe speed), and of all steps, by
         :func:`forced_friction_j` [J] (NaN without a vehicle model).
+    friction_forced_extra_j : float
+        Of ``friction_forced_j``, the part beyond what braking those steps at the
+        driver's rate would have sent to the friction brake [J]
+        (:func:`forced_friction_parts_j`; ~0 for a diesel: its friction brake takes
+        all its braking at any rate): the cause "forced braking" of :func:`energy_causes`.
     mission_traffic : vehicle_model.mission.MissionResult or None
         The mission on ``cycle`` with the run's own ``vehicle`` and
         ``soc_initial``, once :func:`compare_to_none` evaluated it (the CLI
@@ -173,6 +179,7 @@ class TruckRun:
     speed_factor: float = 1.0
     resolved_cycle: OperatingCycle | None = None
     friction_forced_j: float = math.nan
+    friction_forced_extra_j: float = math.nan
     friction_time_j: float = math.nan
     mission_traffic: object = None
     vtype: str | None = None
@@ -536,7 +543,14 @@ def _brake_feasible(grid, v_ref, stops_m):
 
 # --------------------------------------------------------------------------- forced braking
 def forced_friction_j(run: TruckRun, vehicle=None) -> tuple[float, float]:
-    """Friction-brake energy that traffic forced, and of all steps, on the realised trajectory [J].
+    """Friction-brake energy of the steps traffic forced, and of all steps [J]
+    (:func:`forced_friction_parts_j`'s first two)."""
+    return forced_friction_parts_j(run, vehicle)[:2]
+
+
+def forced_friction_parts_j(run: TruckRun, vehicle=None) -> tuple[float, float, float]:
+    """Friction-brake energy that traffic forced, of all steps, and the forced part beyond the
+    driver's own rate, on the realised trajectory [J].
 
     Every SUMO step of the trajectory is split with the kernel's equations
     (:func:`vehicle_model.timestep.trajectory_friction_j`: Eq. 1 with the
@@ -547,31 +561,43 @@ def forced_friction_j(run: TruckRun, vehicle=None) -> tuple[float, float]:
     :data:`FORCED_DECEL_TOL_MPS2`): only SUMO's safe speed (a leader braking,
     a light turning red, a junction) demands that.
 
+    The third figure is what the forced steps cost beyond braking at the driver's
+    rate: each forced step's friction less its braking work times the friction
+    share of braking from the same speed at that rate
+    (:func:`vehicle_model.timestep.trajectory_friction_excess_j`). A diesel's
+    friction brake takes all its braking at any rate (no regeneration), so braking
+    hard for a red light costs it nothing beyond the stop itself (stop-and-go); a
+    BEV's forced friction is all extra while its driver's rate stays within the
+    regeneration limits. Before, the cause "forced braking" was the whole forced
+    friction, and stop-and-go went negative for diesels that braked hard (an outside
+    trial on DLR-TS port_cologne: -5.7 kWh stop-and-go against +14.3 kWh forced).
+
     Returns
     -------
-    (forced_j, total_j) : (float, float)
-        NaN, NaN without a vehicle model or trajectory.
+    (forced_j, total_j, extra_j) : (float, float, float)
+        NaN, NaN, NaN without a vehicle model or trajectory.
     """
     from vehicle_model import kernel as K
     from vehicle_model.driver import DECEL_COMFORT_MPS2
     from vehicle_model.simulate import pack_parameters
-    from vehicle_model.timestep import trajectory_friction_j
+    from vehicle_model.timestep import trajectory_friction_excess_j, trajectory_friction_j
 
     vehicle = vehicle if vehicle is not None else run.vehicle
     c = run.base_cycle
     if vehicle is None or c is None or run.speed_mps.size < 2:
-        return math.nan, math.nan
+        return math.nan, math.nan, math.nan
     p = pack_parameters(vehicle, run.soc_initial, float(c.speed_ref_mps[0]))
     k = np.clip(np.searchsorted(c.distance_m, run.distance_m, side="right") - 1, 0, c.n_points - 2)
     mass = p[K.P_MASS0] + c.mass_delta_profile_kg()
     v = np.ascontiguousarray(run.speed_mps, dtype=np.float64)
     dt = np.diff(run.time_s, append=run.time_s[-1])
-    fric = trajectory_friction_j(p, v, dt, np.ascontiguousarray(c.grade[k]), np.ascontiguousarray(mass[k]),
-                                 float(p[K.P_SOC0]))
+    grade, mass = np.ascontiguousarray(c.grade[k]), np.ascontiguousarray(mass[k])
+    fric = trajectory_friction_j(p, v, dt, grade, mass, float(p[K.P_SOC0]))
+    extra = trajectory_friction_excess_j(p, v, dt, grade, mass, float(p[K.P_SOC0]), DECEL_COMFORT_MPS2)
     with np.errstate(invalid="ignore", divide="ignore"):
         decel = np.where(dt > 0, -np.diff(v, append=v[-1]) / np.where(dt > 0, dt, 1.0), 0.0)
     forced = decel > DECEL_COMFORT_MPS2 + FORCED_DECEL_TOL_MPS2
-    return float(fric[forced].sum()), float(fric.sum())
+    return float(fric[forced].sum()), float(fric.sum()), float(extra[forced].sum())
 
 
 # --------------------------------------------------------------------------- evaluation
@@ -614,7 +640,9 @@ def energy_causes(none: dict, traffic: dict, forced_friction_j: float = 0.0,
       regained, less what regeneration recovered (the model burns nothing
       while standing);
     * ``forced_braking``: ``k F_forced``, the friction-brake energy of the
-      steps SUMO's safe speed forced (:func:`forced_friction_j`);
+      steps SUMO's safe speed forced beyond what braking them at the driver's
+      rate would have cost (``forced_friction_j``: the third figure of
+      :func:`forced_friction_parts_j`);
     * ``speed``: ``k`` x the aerodynamic difference (different speeds; the
       rolling resistance of Eq. 2 does not depend on the speed);
     * ``other``: the rest (the powertrain at other operating points:
@@ -781,8 +809,11 @@ def _comparison_row(vid, run, vehicles, soc_initial, trace=False) -> dict:
     if tr is not None:
         e0, e1 = row["energy_none_kwh"], _energy_kwh(tr)
         fr_t, share_t = _friction(tr)
-        forced_j = (forced_friction_j(run, veh)[0] if veh is not None else run.friction_forced_j)
-        causes = energy_causes(n, tr, forced_j, ev["none_sumo_route"])
+        if veh is not None:
+            forced_j, _, extra_j = forced_friction_parts_j(run, veh)
+        else:
+            forced_j, extra_j = run.friction_forced_j, run.friction_forced_extra_j
+        causes = energy_causes(n, tr, extra_j, ev["none_sumo_route"])
         row.update({
             "energy_traffic_kwh": e1,
             "energy_delta_pct": 100.0 * (e1 - e0) / e0 if e0 else math.nan,

@@ -360,7 +360,7 @@ def run_traffic(config=None, truck_ids=None, *, mode: str = "replay", seed: int 
             pass
         if demand_dir is not None:
             demand_dir.cleanup()
-    from sumo_bridge.traffic import forced_friction_j
+    from sumo_bridge.traffic import forced_friction_parts_j
 
     for run in runs.values():
         if run.ok:
@@ -369,7 +369,8 @@ def run_traffic(config=None, truck_ids=None, *, mode: str = "replay", seed: int 
             except InputError as exc:
                 run.status, run.error = "error", str(exc)
                 continue
-            run.friction_forced_j, run.friction_time_j = forced_friction_j(run)
+            parts = forced_friction_parts_j(run)
+            run.friction_forced_j, run.friction_time_j, run.friction_forced_extra_j = parts
     return runs
 
 

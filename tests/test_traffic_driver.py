@@ -18,7 +18,10 @@ from vehicle_model.timestep import (
     DECEL_FLOOR_MPS2,
     braking_decel_mps2,
     regen_decel_mps2,
+    step_braking_j,
     step_friction_j,
+    trajectory_friction_excess_j,
+    trajectory_friction_j,
 )
 from vehicle_model.vehicle_io import load_preset
 
@@ -220,6 +223,44 @@ def test_step_friction_is_the_energy_balance():
     bev = pack_parameters(load_preset("bev-40t"))
     assert step_friction_j(bev, 20.0, 19.5, 1.0, 0.0, bev[K.P_MASS0], 0.5) == 0.0  # regeneration takes it
     assert math.isfinite(step_friction_j(bev, 20.0, 10.0, 1.0, 0.0, bev[K.P_MASS0], 0.5))
+
+
+def test_forced_friction_beyond_the_drivers_rate():
+    """The cause 'forced braking' is the friction a hard step costs beyond braking it at the driver's
+    rate: none for a diesel (its friction brake takes all braking at any rate, so a hard stop costs
+    what the stop costs: stop-and-go), all of it for a BEV whose driver's rate regenerates, all of
+    it where the driver's rate needs no brake (uphill: the road load slows the truck)."""
+    a_d = DECEL_COMFORT_MPS2
+    v = np.array([20.0, 16.0, 12.0, 8.0, 8.0])               # 4 m/s^2 steps, then cruise
+    dt = np.ones(5)
+    for name, flat_extra in (("conventional-40t-vecto", 0.0), ("bev-40t", None)):
+        p = pack_parameters(load_preset(name))
+        m = np.full(5, p[K.P_MASS0])
+        flat = np.zeros(5)
+        fric = trajectory_friction_j(p, v, dt, flat, m, 0.5)
+        ex = trajectory_friction_excess_j(p, v, dt, flat, m, 0.5, a_d)
+        assert np.all(fric[:3] > 0.0) and np.all(ex >= 0.0) and np.all(ex <= fric + 1e-9)
+        if flat_extra is not None:
+            assert ex[:3] == pytest.approx(np.zeros(3), abs=1e-6 * fric[:3].max())   # diesel: all braking
+        else:
+            # the driver's rate from each step's speed regenerates within the limits: all of it is extra
+            for i in range(3):
+                assert step_friction_j(p, v[i], v[i] - a_d, 1.0, 0.0, m[i], 0.5) == 0.0
+            assert ex[:3] == pytest.approx(fric[:3], rel=1e-12)
+        # a gentle step is never extra; the braking work is the whole of Eq. 1's braking
+        assert trajectory_friction_excess_j(p, np.array([20.0, 19.6]), np.ones(2), np.zeros(2), m[:2], 0.5,
+                                            a_d)[0] == 0.0
+        road = m[0] * K.GRAVITY * p[K.P_CRR] + p[K.P_CAERO] * 18.0 ** 2
+        assert step_braking_j(p, 20.0, 16.0, 1.0, 0.0, m[0]) == pytest.approx((m[0] * 4.0 - road) * 18.0,
+                                                                              rel=1e-12)
+    # uphill at 6 %: braking at the driver's rate needs no brake, the hard step's friction is all extra
+    p = pack_parameters(load_preset("conventional-40t-vecto"))
+    m = np.full(2, p[K.P_MASS0])
+    up = np.full(2, 0.06)
+    assert step_braking_j(p, 20.0, 20.0 - a_d, 1.0, 0.06, m[0]) == 0.0
+    ex = trajectory_friction_excess_j(p, np.array([20.0, 14.0]), np.ones(2), up, m, 0.5, a_d)
+    assert ex[0] == pytest.approx(trajectory_friction_j(p, np.array([20.0, 14.0]), np.ones(2), up, m, 0.5)[0])
+    assert ex[0] > 0.0
 
 
 def test_cli_driver_flag_and_cause_table(hilly, capsys):

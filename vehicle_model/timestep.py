@@ -134,6 +134,15 @@ def accel_max_mps2(p, speed_mps, grade, mass_kg, soc, dt_s):
     return a
 
 
+@njit(cache=True, inline="always")
+def _step_force(p, speed0_mps, speed1_mps, dt_s, grade, mass_kg):
+    """The wheel force of one time step [N] (Eq. 1 with the step's mean acceleration) and its
+    mean speed [m/s]; ``dt_s > 0``."""
+    vbar = 0.5 * (speed0_mps + speed1_mps)
+    a = (speed1_mps - speed0_mps) / dt_s
+    return mass_kg * a + S.base_force(_road_force(p, grade, mass_kg), p[K.P_CAERO], vbar), vbar
+
+
 @njit(cache=True)
 def soc_step(p, speed0_mps, speed1_mps, dt_s, grade, mass_kg, soc):
     """State of charge after one time step from ``speed0`` to ``speed1`` (Eqs. 13-18, 28-32).
@@ -155,9 +164,7 @@ def soc_step(p, speed0_mps, speed1_mps, dt_s, grade, mass_kg, soc):
         return soc
     _, _, ft_el, ft_regen, pw_el_max, pw_el_min, _, _ = K.drive_constants(p)
     trac, regen = S.soc_window(True, True, soc, p[K.P_SOC_MIN], p[K.P_SOC_MAX])
-    vbar = 0.5 * (speed0_mps + speed1_mps)
-    a = (speed1_mps - speed0_mps) / dt_s
-    f = mass_kg * a + S.base_force(_road_force(p, grade, mass_kg), p[K.P_CAERO], vbar)   # Eq. (1)
+    f, vbar = _step_force(p, speed0_mps, speed1_mps, dt_s, grade, mass_kg)          # Eq. (1)
     vb = vbar if vbar > SPEED_FLOOR_MPS else SPEED_FLOOR_MPS
     if (f >= 0.0 and not trac) or (f < 0.0 and not regen):
         return soc
@@ -292,9 +299,7 @@ def step_friction_j(p, speed0_mps, speed1_mps, dt_s, grade, mass_kg, soc):
     _, _, ft_el, ft_regen, pw_el_max, pw_el_min, _, _ = K.drive_constants(p)
     has_el = p[K.P_HAS_EL] > 0.5
     _, regen = S.soc_window(has_el, True, soc, p[K.P_SOC_MIN], p[K.P_SOC_MAX])
-    vbar = 0.5 * (speed0_mps + speed1_mps)
-    a = (speed1_mps - speed0_mps) / dt_s
-    f = mass_kg * a + S.base_force(_road_force(p, grade, mass_kg), p[K.P_CAERO], vbar)   # Eq. (1)
+    f, vbar = _step_force(p, speed0_mps, speed1_mps, dt_s, grade, mass_kg)          # Eq. (1)
     if f >= 0.0:
         return 0.0
     vb = vbar if vbar > SPEED_FLOOR_MPS else SPEED_FLOOR_MPS
@@ -303,6 +308,47 @@ def step_friction_j(p, speed0_mps, speed1_mps, dt_s, grade, mass_kg, soc):
     _, _, f_fric = S.split_force(f, vb, rv, fel_min, ft_el, pw_el_max, False, has_el, 1.0, 1.0,
                                  0.0, 0.0)
     return -f_fric * vbar * dt_s
+
+
+@njit(cache=True)
+def step_braking_j(p, speed0_mps, speed1_mps, dt_s, grade, mass_kg):
+    """Braking work at the wheel of one time step [J] (>= 0): Eq. (1)'s force with the step's
+    mean acceleration, where it brakes (regeneration and friction brake together)."""
+    if dt_s <= 0.0 or speed1_mps >= speed0_mps:
+        return 0.0
+    f, vbar = _step_force(p, speed0_mps, speed1_mps, dt_s, grade, mass_kg)
+    return -f * vbar * dt_s if f < 0.0 else 0.0
+
+
+@njit(cache=True)
+def trajectory_friction_excess_j(p, speed_mps, dt_s, grade, mass_kg, soc0, decel_mps2):
+    """Per step of a trajectory: the friction-brake energy beyond what braking at ``decel_mps2``
+    would send to the friction brake [J] (>= 0; 0 where the step brakes at most that hard).
+
+    The step's braking work (:func:`step_braking_j`) times the friction share of a step from
+    the same speed at ``decel_mps2`` (:func:`step_friction_j` over :func:`step_braking_j` of
+    that step; 1 without an electric drive, ~0 where regeneration takes it all) is the
+    friction the driver's own rate would have cost; ``out[i]`` is the step's friction
+    beyond it. Indexing and the SoC estimate as :func:`trajectory_friction_j`.
+    """
+    n = speed_mps.size
+    out = np.zeros(n)
+    soc = soc0
+    for i in range(n - 1):
+        v0 = speed_mps[i]
+        v1 = speed_mps[i + 1]
+        dt = dt_s[i]
+        if dt > 0.0 and (v0 - v1) > decel_mps2 * dt:
+            fr = step_friction_j(p, v0, v1, dt, grade[i], mass_kg[i], soc)
+            if fr > 0.0:
+                vg = v0 - decel_mps2 * dt
+                vg = vg if vg > 0.0 else 0.0
+                bg = step_braking_j(p, v0, vg, dt, grade[i], mass_kg[i])
+                share = step_friction_j(p, v0, vg, dt, grade[i], mass_kg[i], soc) / bg if bg > 0.0 else 0.0
+                ex = fr - share * step_braking_j(p, v0, v1, dt, grade[i], mass_kg[i])
+                out[i] = ex if ex > 0.0 else 0.0
+        soc = soc_step(p, v0, v1, dt, grade[i], mass_kg[i], soc)
+    return out
 
 
 @njit(cache=True)

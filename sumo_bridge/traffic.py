@@ -293,13 +293,13 @@ def _find_waits(run, dt):
             k = int(np.argmin(np.where(near, np.abs(node_m - d), np.inf)))
             edge = str(run.edge_id[i])
             waits.append({"id": f"queue@{edge}", "edge": edge, "distance_m": d, "time_s": float(run.time_s[i]),
-                          "duration_s": dur, "stop_m": float(node_m[k]), "index": i})
+                          "duration_s": dur, "stop_m": float(node_m[k])})
         elif waits and "stop_m" not in waits[-1] and d - waits[-1]["distance_m"] <= WAIT_MERGE_STEPS * step:
             waits[-1]["duration_s"] += dur              # creeping in a queue: one node
         else:
             edge = str(run.edge_id[i])
             waits.append({"id": f"wait@{edge}", "edge": edge, "distance_m": d,
-                          "time_s": float(run.time_s[i]), "duration_s": dur, "index": i})
+                          "time_s": float(run.time_s[i]), "duration_s": dur})
         i = j + 1
     return waits
 
@@ -339,7 +339,8 @@ def traffic_cycle(base_cycle: OperatingCycle, run) -> OperatingCycle:
         moving step's middle and leaving it to the first moving step's middle
         takes the kernel one step each (half a step's distance at half the
         step's speed), where SUMO took half a step each: the node's service time
-        is SUMO's standing time less one step (:func:`_standstill_excess_s`), so
+        is SUMO's standing time less that step (:func:`_standstill_excess_s`; a sample
+        creeping below 0.1 m/s counts as standing and has no knot), so
         that the trip time is SUMO's (before, ~1.5 s too long per standstill:
         an outside trial on DLR-TS port_cologne, +6.5 s per truck on average).
     """
@@ -350,16 +351,18 @@ def traffic_cycle(base_cycle: OperatingCycle, run) -> OperatingCycle:
     # SUMO's default (Euler) update moves x(t+dt) = x(t) + v(t+dt) dt: a sample's speed is the
     # speed over the step that ends there, so it belongs to the step's middle; the kernel then
     # takes SUMO's time for the step (dt = ds / v)
-    inc = np.diff(d) > 1e-6
+    # a standing sample (v < STANDSTILL_MPS: creeping counts) has no knot: its time is its node's
+    inc = (np.diff(d) > 1e-6) & (v[1:] >= STANDSTILL_MPS)
     ballistic = bool(getattr(run, "ballistic", False))
     mid = d[1:] if ballistic else 0.5 * (d[:-1] + d[1:])
     xs = np.concatenate([[d[0]], mid[inc], [d[-1]]])
     vs = np.concatenate([[v[0]], v[1:][inc], [v[-1]]])
     t = np.asarray(run.time_s, dtype=np.float64)
     dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0
-    excess = functools.partial(_standstill_excess_s, d, v, dt, ballistic)
+    excess = functools.partial(_standstill_excess_s, xs, vs, dt, 0.0 if ballistic else dt)
     waits = [Node(distance_m=min(w["distance_m"], base_cycle.length_m),
-                  service_time_s=max(w["duration_s"] - excess(w.get("index")), 0.0), id=w["id"])
+                  service_time_s=max(w["duration_s"] - excess(min(w["distance_m"], base_cycle.length_m)), 0.0),
+                  id=w["id"])
              for w in run.waits if "stop_m" not in w]
     nodes = _stops_where_served(base_cycle.nodes, d, getattr(run, "stopped", None), t, dt,
                                 [w for w in run.waits if "stop_m" in w], excess) + tuple(waits)
@@ -392,20 +395,29 @@ def traffic_cycle(base_cycle: OperatingCycle, run) -> OperatingCycle:
 SLOW_GRID_MIN_M = 0.02
 
 
-def _standstill_excess_s(d, v, dt, ballistic, i) -> float:
-    """The time the kernel takes at a standstill beyond SUMO's [s] (:func:`traffic_cycle`).
+def _standstill_excess_s(xs, vs, dt, fallback, p) -> float:
+    """The time the kernel takes at a standstill at ``p`` beyond SUMO's [s] (:func:`traffic_cycle`).
 
-    ``i`` is the index of the standstill's first sample (None: unknown, taken as Euler's).
-    SUMO's Euler update: one step ``dt``, whatever the speeds (half a step's distance at
-    half the step's speed on either side, where SUMO took half a step each). Ballistic:
-    the kernel's approach from the last moving sample is the time SUMO's truck moved within
-    the step in which it stopped (``2 ds / v``, at most ``dt``); it leaves exactly as SUMO.
+    ``xs, vs``: the moving knots (no standing sample among them); SUMO took ``n dt``
+    standing (the node's counted time) plus one step between the last knot before the
+    standstill and the first after it (Euler: from the middle of the last moving step
+    to the middle of the first; ballistic: from the last moving sample to the first). The
+    kernel reaches ``p`` from the knot before at constant deceleration and leaves it to the
+    knot after at constant acceleration: ``2 (p - x_in) / v_in + 2 (x_out - p) / v_out``.
+    The excess is that less ``dt`` (Euler without creeping: one step; ballistic: the time
+    moved within the step the truck stopped in; a truck creeping while it "stands"
+    (v < :data:`STANDSTILL_MPS`) adds its creep's distance). ``fallback`` where a knot on
+    either side is missing or at rest.
     """
-    if not ballistic:
-        return dt
-    if i is None or i < 1 or v[i - 1] <= 0.0:
-        return 0.0
-    return min(2.0 * max(float(d[i] - d[i - 1]), 0.0) / float(v[i - 1]), dt)
+    k = int(np.searchsorted(xs, p))
+    i, j = k - 1, k
+    while i >= 0 and xs[i] > p - SLOW_GRID_MIN_M:
+        i -= 1
+    while j < xs.size and xs[j] < p + SLOW_GRID_MIN_M:
+        j += 1
+    if i < 0 or j >= xs.size or vs[i] <= 0.0 or vs[j] <= 0.0:
+        return fallback
+    return 2.0 * (p - xs[i]) / vs[i] + 2.0 * (xs[j] - p) / vs[j] - dt
 
 
 def _with_rests(xs, vs, stand_m):
@@ -488,9 +500,9 @@ def _stops_where_served(nodes, dist_m, stopped, time_s=None, dt=1.0, queues=(), 
     one), so the mission dwells ``max(loading, SUMO's stop, charging)`` (Eq. 27).
     The time the truck queued for a stop (``queues``: :func:`_find_waits`'
     standstills near a node, not yet at it) is added to that stop's service
-    time: it stood there either way (a charger's time may overlap it). ``excess(i)``: the time
-    the kernel takes at a standstill beyond SUMO's, for the stopped run starting at sample
-    ``i`` (:func:`_standstill_excess_s`), taken off the matched node's service time.
+    time: it stood there either way (a charger's time may overlap it). ``excess(x)``: the time
+    the kernel takes at a standstill at ``x`` beyond SUMO's (:func:`_standstill_excess_s`),
+    taken off the matched node's service time.
     """
     nodes = tuple(nodes)
     if not nodes:
@@ -517,7 +529,7 @@ def _stops_where_served(nodes, dist_m, stopped, time_s=None, dt=1.0, queues=(), 
                 where[j] = min(x, node_m[j])
                 if timed:
                     held = float(time_s[i1] - time_s[i0] + dt) + queued[j]
-                    service[j] = max(held - (excess(int(i0)) if excess is not None else 0.0), 0.0)
+                    service[j] = max(held - (excess(where[j]) if excess is not None else 0.0), 0.0)
     out = [replace(n, distance_m=float(x), service_time_s=float(ts))
            for n, x, ts in zip(nodes, where, service, strict=True)]
     return tuple(sorted(out, key=lambda n: n.distance_m))

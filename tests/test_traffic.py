@@ -247,10 +247,16 @@ def test_traffic_lights_become_wait_nodes(urban_replay):
     assert run.ok, run.error
     waits = [n for n in run.cycle.nodes if n.id.startswith("wait@")]
     assert len(waits) >= 3
-    # a wait node's service time is SUMO's standing time less the step the kernel spends
-    # reaching and leaving the standstill beyond SUMO's Euler steps (traffic_cycle)
-    stood = sorted(w["duration_s"] for w in run.waits if "stop_m" not in w)
-    assert sorted(n.service_time_s + 1.0 for n in waits) == pytest.approx(stood)
+    # a wait node's service time is SUMO's standing time less what the kernel spends reaching
+    # and leaving the standstill beyond SUMO's Euler steps (at least one step; traffic_cycle),
+    # so that the trip time is SUMO's
+    stood = {round(w["distance_m"], 6): w["duration_s"] for w in run.waits if "stop_m" not in w}
+    for n in waits:
+        assert 0.0 <= n.service_time_s <= stood[round(n.distance_m, 6)] - 1.0 + 1e-9
+    from vehicle_model.mission import simulate_mission
+
+    trip = simulate_mission(run.vehicle, run.cycle, soc_initial=run.soc_initial, trace=False).summary
+    assert trip["trip_time_s"] == pytest.approx(run.arrival_s - run.depart_s, abs=2.0)
     assert len(run.cycle.nodes) == len(waits) + len(run.base_cycle.nodes)
     # standstills are nodes only: v_ref is zero at isolated points
     z = run.cycle.speed_ref_mps <= 0
@@ -461,11 +467,12 @@ def test_a_stop_holds_for_as_long_as_sumo_held_the_truck_and_its_queue():
     assert node.service_time_s == pytest.approx(150.0 + 40.0 - 1.0)
 
 
-def _stop_and_go(stops, ballistic):
+def _stop_and_go(stops, ballistic, creep=0.0):
     """A SUMO trajectory at 1 s steps on a 3 km road at 8 m/s with ``stops`` standstills of 10 s
-    (0.5 m/s^2 down and up), moved as SUMO's Euler or ballistic update moves it."""
+    (0.5 m/s^2 down and up; creeping at ``creep`` m/s while standing), moved as SUMO's Euler or
+    ballistic update moves it."""
     down = np.arange(7.75, 0.0, -0.5) if ballistic else np.arange(7.5, 0.4, -0.5)
-    seg = np.r_[[8.0] * 10, down, [0.0] * 10, np.arange(0.5, 8.01, 0.5)]
+    seg = np.r_[[8.0] * 10, down, [creep] * 10, np.arange(0.5, 8.01, 0.5)]
     v = np.r_[0.0, np.arange(0.5, 8.01, 0.5), np.tile(seg, stops), [8.0] * 400]
     if ballistic:
         # x += (v0 + v1) / 2 dt; a truck stopping within a step moves v0^2 / (2 b) in it
@@ -477,12 +484,14 @@ def _stop_and_go(stops, ballistic):
     return d[:n], v[:n], n
 
 
-@pytest.mark.parametrize("ballistic", [False, True], ids=["euler", "ballistic"])
-def test_standstills_in_traffic_take_sumos_time(ballistic):
+@pytest.mark.parametrize("ballistic, creep", [(False, 0.0), (True, 0.0), (False, 0.06)],
+                         ids=["euler", "ballistic", "euler-creeping"])
+def test_standstills_in_traffic_take_sumos_time(ballistic, creep):
     """Each standstill's node dwells so that the trip time is SUMO's, for SUMO's Euler update (the
     kernel's continuous speed takes one step more than SUMO's jumps reaching and leaving it) and for
-    --step-method.ballistic. Before: +1.5 s per standstill (Euler; an outside trial on DLR-TS
-    port_cologne: +6.5 s per truck on average, up to +36.5 s)."""
+    --step-method.ballistic, also when the truck creeps below 0.1 m/s while it "stands" (SUMO's
+    queues). Before: +1.5 s per standstill (Euler; an outside trial on DLR-TS port_cologne: +6.5 s
+    per truck on average, up to +36.5 s; creeping samples were crossed once more, +15 s on one)."""
     from sumo_bridge.traffic import TruckRun, _find_waits, traffic_cycle
     from tests.helpers import constant_cycle
     from vehicle_model.mission import simulate_mission
@@ -490,7 +499,7 @@ def test_standstills_in_traffic_take_sumos_time(ballistic):
     base = constant_cycle(speed_mps=8.0, length_m=3000.0)
     veh = load_preset("conventional-40t-vecto")
     for stops in (0, 5, 12):
-        d, v, n = _stop_and_go(stops, ballistic)
+        d, v, n = _stop_and_go(stops, ballistic, creep)
         sumo_s = n - 2 + (base.length_m - d[-2]) / (d[-1] - d[-2])    # reaching 3 km (at 8 m/s)
         d = np.minimum(d, base.length_m)
         run = TruckRun("t", "replay", time_s=np.arange(n, dtype=float), distance_m=d, speed_mps=v,

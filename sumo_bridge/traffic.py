@@ -360,10 +360,11 @@ def traffic_cycle(base_cycle: OperatingCycle, run) -> OperatingCycle:
     t = np.asarray(run.time_s, dtype=np.float64)
     dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0
     excess = functools.partial(_standstill_excess_s, xs, vs, dt, 0.0 if ballistic else dt)
-    waits = [Node(distance_m=min(w["distance_m"], base_cycle.length_m),
-                  service_time_s=max(w["duration_s"] - excess(min(w["distance_m"], base_cycle.length_m)), 0.0),
-                  id=w["id"])
-             for w in run.waits if "stop_m" not in w]
+    waits = []
+    for w in run.waits:
+        if "stop_m" not in w:
+            x = min(w["distance_m"], base_cycle.length_m)
+            waits.append(Node(distance_m=x, service_time_s=max(w["duration_s"] - excess(x), 0.0), id=w["id"]))
     nodes = _stops_where_served(base_cycle.nodes, d, getattr(run, "stopped", None), t, dt,
                                 [w for w in run.waits if "stop_m" in w], excess) + tuple(waits)
     # the standstills are grid points and knots at rest (v_ref = 0 there)
@@ -422,7 +423,8 @@ def _standstill_excess_s(xs, vs, dt, fallback, p) -> float:
 
 def _with_rests(xs, vs, stand_m):
     """The knots ``xs, vs`` with a knot at rest (v = 0) at each standstill ``stand_m`` and none
-    closer to it than :data:`SLOW_GRID_MIN_M` (a creeping sample at the standstill)."""
+    closer to it than :data:`SLOW_GRID_MIN_M` (a stop node placed short of where SUMO's truck
+    stood, :func:`_stops_where_served`)."""
     stand_m = np.unique(stand_m)
     k = np.searchsorted(stand_m, xs)
     left = stand_m[np.clip(k - 1, 0, stand_m.size - 1)]
@@ -576,7 +578,7 @@ def forced_friction_parts_j(run: TruckRun, vehicle=None) -> tuple[float, float, 
     The third figure is what the forced steps cost beyond braking at the driver's
     rate: each forced step's friction less its braking work times the friction
     share of braking from the same speed at that rate
-    (:func:`vehicle_model.timestep.trajectory_friction_excess_j`). A diesel's
+    (:func:`vehicle_model.timestep.trajectory_friction_parts_j`). A diesel's
     friction brake takes all its braking at any rate (no regeneration), so braking
     hard for a red light costs it nothing beyond the stop itself (stop-and-go); a
     BEV's forced friction is all extra while its driver's rate stays within the
@@ -592,7 +594,7 @@ def forced_friction_parts_j(run: TruckRun, vehicle=None) -> tuple[float, float, 
     from vehicle_model import kernel as K
     from vehicle_model.driver import DECEL_COMFORT_MPS2
     from vehicle_model.simulate import pack_parameters
-    from vehicle_model.timestep import trajectory_friction_excess_j, trajectory_friction_j
+    from vehicle_model.timestep import trajectory_friction_parts_j
 
     vehicle = vehicle if vehicle is not None else run.vehicle
     c = run.base_cycle
@@ -604,8 +606,7 @@ def forced_friction_parts_j(run: TruckRun, vehicle=None) -> tuple[float, float, 
     v = np.ascontiguousarray(run.speed_mps, dtype=np.float64)
     dt = np.diff(run.time_s, append=run.time_s[-1])
     grade, mass = np.ascontiguousarray(c.grade[k]), np.ascontiguousarray(mass[k])
-    fric = trajectory_friction_j(p, v, dt, grade, mass, float(p[K.P_SOC0]))
-    extra = trajectory_friction_excess_j(p, v, dt, grade, mass, float(p[K.P_SOC0]), DECEL_COMFORT_MPS2)
+    fric, extra = trajectory_friction_parts_j(p, v, dt, grade, mass, float(p[K.P_SOC0]), DECEL_COMFORT_MPS2)
     with np.errstate(invalid="ignore", divide="ignore"):
         decel = np.where(dt > 0, -np.diff(v, append=v[-1]) / np.where(dt > 0, dt, 1.0), 0.0)
     forced = decel > DECEL_COMFORT_MPS2 + FORCED_DECEL_TOL_MPS2

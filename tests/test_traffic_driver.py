@@ -20,8 +20,8 @@ from vehicle_model.timestep import (
     regen_decel_mps2,
     step_braking_j,
     step_friction_j,
-    trajectory_friction_excess_j,
     trajectory_friction_j,
+    trajectory_friction_parts_j,
 )
 from vehicle_model.vehicle_io import load_preset
 
@@ -238,7 +238,7 @@ def test_forced_friction_beyond_the_drivers_rate():
         m = np.full(5, p[K.P_MASS0])
         flat = np.zeros(5)
         fric = trajectory_friction_j(p, v, dt, flat, m, 0.5)
-        ex = trajectory_friction_excess_j(p, v, dt, flat, m, 0.5, a_d)
+        ex = trajectory_friction_parts_j(p, v, dt, flat, m, 0.5, a_d)[1]
         assert np.all(fric[:3] > 0.0) and np.all(ex >= 0.0) and np.all(ex <= fric + 1e-9)
         if flat_extra is not None:
             assert ex[:3] == pytest.approx(np.zeros(3), abs=1e-6 * fric[:3].max())   # diesel: all braking
@@ -248,8 +248,8 @@ def test_forced_friction_beyond_the_drivers_rate():
                 assert step_friction_j(p, v[i], v[i] - a_d, 1.0, 0.0, m[i], 0.5) == 0.0
             assert ex[:3] == pytest.approx(fric[:3], rel=1e-12)
         # a gentle step is never extra; the braking work is the whole of Eq. 1's braking
-        assert trajectory_friction_excess_j(p, np.array([20.0, 19.6]), np.ones(2), np.zeros(2), m[:2], 0.5,
-                                            a_d)[0] == 0.0
+        assert trajectory_friction_parts_j(p, np.array([20.0, 19.6]), np.ones(2), np.zeros(2), m[:2], 0.5,
+                                           a_d)[1][0] == 0.0
         road = m[0] * K.GRAVITY * p[K.P_CRR] + p[K.P_CAERO] * 18.0 ** 2
         assert step_braking_j(p, 20.0, 16.0, 1.0, 0.0, m[0]) == pytest.approx((m[0] * 4.0 - road) * 18.0,
                                                                               rel=1e-12)
@@ -258,7 +258,7 @@ def test_forced_friction_beyond_the_drivers_rate():
     m = np.full(2, p[K.P_MASS0])
     up = np.full(2, 0.06)
     assert step_braking_j(p, 20.0, 20.0 - a_d, 1.0, 0.06, m[0]) == 0.0
-    ex = trajectory_friction_excess_j(p, np.array([20.0, 14.0]), np.ones(2), up, m, 0.5, a_d)
+    ex = trajectory_friction_parts_j(p, np.array([20.0, 14.0]), np.ones(2), up, m, 0.5, a_d)[1]
     assert ex[0] == pytest.approx(trajectory_friction_j(p, np.array([20.0, 14.0]), np.ones(2), up, m, 0.5)[0])
     assert ex[0] > 0.0
 

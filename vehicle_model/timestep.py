@@ -321,51 +321,45 @@ def step_braking_j(p, speed0_mps, speed1_mps, dt_s, grade, mass_kg):
 
 
 @njit(cache=True)
-def trajectory_friction_excess_j(p, speed_mps, dt_s, grade, mass_kg, soc0, decel_mps2):
-    """Per step of a trajectory: the friction-brake energy beyond what braking at ``decel_mps2``
-    would send to the friction brake [J] (>= 0; 0 where the step brakes at most that hard).
+def trajectory_friction_parts_j(p, speed_mps, dt_s, grade, mass_kg, soc0, decel_mps2):
+    """Per step of a trajectory (arrays of its samples): the friction-brake energy
+    (:func:`step_friction_j`) and its part beyond what braking at ``decel_mps2`` would send to
+    the friction brake [J] (both >= 0; the part is 0 where the step brakes at most that hard).
 
-    The step's braking work (:func:`step_braking_j`) times the friction share of a step from
-    the same speed at ``decel_mps2`` (:func:`step_friction_j` over :func:`step_braking_j` of
-    that step; 1 without an electric drive, ~0 where regeneration takes it all) is the
-    friction the driver's own rate would have cost; ``out[i]`` is the step's friction
-    beyond it. Indexing and the SoC estimate as :func:`trajectory_friction_j`.
+    ``out[i]`` is the step from sample ``i`` to ``i + 1`` (the last is 0); ``grade`` and
+    ``mass_kg`` at the step's start; the SoC that gates the regeneration (Eq. 15) is the
+    running estimate of :func:`soc_step` from ``soc0``. The step's braking work
+    (:func:`step_braking_j`) times the friction share of a step from the same speed at
+    ``decel_mps2`` (:func:`step_friction_j` over :func:`step_braking_j` of that step; 1
+    without an electric drive, ~0 where regeneration takes it all) is the friction the
+    driver's own rate would have cost; the part is the step's friction beyond it.
     """
     n = speed_mps.size
-    out = np.zeros(n)
+    fric = np.zeros(n)
+    extra = np.zeros(n)
     soc = soc0
     for i in range(n - 1):
         v0 = speed_mps[i]
         v1 = speed_mps[i + 1]
         dt = dt_s[i]
-        if dt > 0.0 and (v0 - v1) > decel_mps2 * dt:
-            fr = step_friction_j(p, v0, v1, dt, grade[i], mass_kg[i], soc)
-            if fr > 0.0:
-                vg = v0 - decel_mps2 * dt
-                vg = vg if vg > 0.0 else 0.0
-                bg = step_braking_j(p, v0, vg, dt, grade[i], mass_kg[i])
-                share = step_friction_j(p, v0, vg, dt, grade[i], mass_kg[i], soc) / bg if bg > 0.0 else 0.0
-                ex = fr - share * step_braking_j(p, v0, v1, dt, grade[i], mass_kg[i])
-                out[i] = ex if ex > 0.0 else 0.0
+        fr = step_friction_j(p, v0, v1, dt, grade[i], mass_kg[i], soc)
+        fric[i] = fr
+        if fr > 0.0 and (v0 - v1) > decel_mps2 * dt:
+            vg = v0 - decel_mps2 * dt
+            vg = vg if vg > 0.0 else 0.0
+            bg = step_braking_j(p, v0, vg, dt, grade[i], mass_kg[i])
+            share = step_friction_j(p, v0, vg, dt, grade[i], mass_kg[i], soc) / bg if bg > 0.0 else 0.0
+            ex = fr - share * step_braking_j(p, v0, v1, dt, grade[i], mass_kg[i])
+            extra[i] = ex if ex > 0.0 else 0.0
         soc = soc_step(p, v0, v1, dt, grade[i], mass_kg[i], soc)
-    return out
+    return fric, extra
 
 
 @njit(cache=True)
 def trajectory_friction_j(p, speed_mps, dt_s, grade, mass_kg, soc0):
-    """:func:`step_friction_j` of every step of a trajectory (arrays of its samples) [J].
-
-    ``out[i]`` is the step from sample ``i`` to ``i + 1`` (the last is 0);
-    ``grade`` and ``mass_kg`` at the step's start; the SoC that gates the
-    regeneration (Eq. 15) is the running estimate of :func:`soc_step` from ``soc0``.
-    """
-    n = speed_mps.size
-    out = np.zeros(n)
-    soc = soc0
-    for i in range(n - 1):
-        out[i] = step_friction_j(p, speed_mps[i], speed_mps[i + 1], dt_s[i], grade[i], mass_kg[i], soc)
-        soc = soc_step(p, speed_mps[i], speed_mps[i + 1], dt_s[i], grade[i], mass_kg[i], soc)
-    return out
+    """:func:`step_friction_j` of every step of a trajectory [J]
+    (:func:`trajectory_friction_parts_j`'s first part)."""
+    return trajectory_friction_parts_j(p, speed_mps, dt_s, grade, mass_kg, soc0, np.inf)[0]
 
 
 @njit(cache=True)
